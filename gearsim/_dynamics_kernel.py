@@ -12,31 +12,49 @@ N_MECH = 10  # x_p, y_p, x_g, y_g, q and their velocities
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def angle_terms(phi, sp, ld, n_sp, n_ld, te, n_te, c, b):
-    """Speed, its angle derivative, load torque, transmission error and its rate at angle phi.
+def _term_sc(t, k, x, BS, BC, TS, TC, ORD):
+    """sin and cos of o_t phi + psi_t: at table offset k, or (k < 0) at offset x (rad)."""
+    if k >= 0:
+        ts = TS[t, k]
+        tc = TC[t, k]
+    else:
+        ts = math.sin(ORD[t] * x)
+        tc = math.cos(ORD[t] * x)
+    return BS[t] * tc + BC[t] * ts, BC[t] * tc - BS[t] * ts
 
-    Everything that depends on the shaft angle alone, evaluated once per distinct angle.
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def angle_terms(k, x, BS, BC, TS, TC, ORD, AMP, n_sp, n_ld, n_te, c):
+    """Speed, its angle derivative, load torque, transmission error and its rate.
+
+    Everything that depends on the shaft angle alone: Omega (rad/s), dOmega/dphi, T_g (N·m),
+    e (m), de/dt (m/s). The terms are sums of a sin(o phi + psi), rows: speed fluctuation
+    [0, n_sp), load fluctuation [n_sp, n_sp + n_ld), the mesh-order transmission error, the
+    shaft-order ones. With phi = A + x (A a base angle of the current mesh cycle, whose
+    sin o A + psi and cos are BS and BC), sin(o phi + psi) = BS cos(o x) + BC sin(o x): the
+    sin and cos of o x come from the tables TS, TC at stage offset k, or are computed (k < 0).
     """
     om = 1.0
     dom = 0.0
+    t = 0
+    for _ in range(n_sp):
+        s, co = _term_sc(t, k, x, BS, BC, TS, TC, ORD)
+        om += AMP[t] * s
+        dom += AMP[t] * ORD[t] * co
+        t += 1
     tgf = 1.0
-    for j in range(n_sp):
-        arg = sp[0, j, b] * phi + sp[2, j, b]
-        om += sp[1, j, b] * math.sin(arg)
-        dom += sp[1, j, b] * sp[0, j, b] * math.cos(arg)
-    for j in range(n_ld):
-        tgf += ld[1, j, b] * math.sin(ld[0, j, b] * phi + ld[2, j, b])
-    omega = c[21] * om
+    for _ in range(n_ld):
+        s, co = _term_sc(t, k, x, BS, BC, TS, TC, ORD)
+        tgf += AMP[t] * s
+        t += 1
     e = c[23]
     de_dphi = 0.0
-    if c[24] != 0.0:
-        zph = c[26] * phi + c[25]
-        e += c[24] * math.sin(zph)
-        de_dphi = c[24] * c[26] * math.cos(zph)
-    for j in range(n_te):  # shaft-order terms: run-out, pitch errors
-        arg = te[0, j, b] * phi + te[2, j, b]
-        e += te[1, j, b] * math.sin(arg)
-        de_dphi += te[1, j, b] * te[0, j, b] * math.cos(arg)
+    for _ in range(1 + n_te):
+        s, co = _term_sc(t, k, x, BS, BC, TS, TC, ORD)
+        e += AMP[t] * s
+        de_dphi += AMP[t] * ORD[t] * co
+        t += 1
+    omega = c[21] * om
     return omega, c[21] * dom, c[22] * tgf, e, de_dphi * omega
 
 
@@ -93,22 +111,185 @@ def deriv(s, k, omega, domega, t_g, e, de, c, out, nh, hw, hz, hinv):
     return delta, force
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _quadratic(a, m, b, u):
+    """The quadratic through a, m, b at u = 0, 1/2, 1, evaluated at u."""
+    return a * (1 - u) * (1 - 2 * u) + m * 4 * u * (1 - u) + b * u * (2 * u - 1)
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def _integrate_sample(b, state0, n0, hs, n_steps, k_healthy, period, row_start, row_of_cycle, dk, params, orders,
+                      amplitudes, phases, n_sp, n_ld, n_te, housing, t_out, out_sig, out_state,
+                      store_state, X, theta_m, dense, s, t, sn, k1, k2, k3, k4, dn, si, di, c, hw,
+                      hz, hinv, ORD, AMP, BS, BC, TS, TC):
+    """All the steps of sample b, in the work arrays given (compiled without reference counting:
+    it allocates nothing, and counting the references of the arrays handed to the inlined
+    helpers at every step would cost more than the arithmetic)."""
+    n_state = state0.shape[1]
+    n_m = k_healthy.shape[0]
+    n_out = t_out.shape[0]
+    nh = housing.shape[1]
+    n_terms = orders.shape[0]
+    n_k = X.size
+    for i in range(n_state):
+        s[i] = state0[b, i]
+    for i in range(params.shape[0]):
+        c[i] = params[i, b]
+    for i in range(nh):
+        hw[i] = housing[0, i, b]
+        hz[i] = housing[1, i, b]
+        hinv[i] = housing[2, i, b]
+    for q in range(n_terms):
+        ORD[q] = orders[q, b]
+        AMP[q] = amplitudes[q, b]
+        for kx in range(n_k):
+            TS[q, kx] = math.sin(ORD[q] * X[kx])
+            TC[q, kx] = math.cos(ORD[q] * X[kx])
+    j_out = 0
+    per = period[b]
+    rs = row_start[b]
+    # node, mesh cycle and cycle within the fault period, advanced without divisions
+    cyc = n0[b] // n_m
+    j = n0[b] - cyc * n_m - 1
+    cp = cyc % per if per > 0 else 0
+    new_cycle = True
+    for n_local in range(n_steps):
+        if j_out >= n_out:
+            break
+        j += 1
+        if j == n_m:
+            j = 0
+            cyc += 1
+            cp = cp + 1 if cp + 1 < per else 0
+            new_cycle = True
+        if new_cycle:  # the angle terms' base: sin and cos of o cyc theta_m + psi
+            new_cycle = False
+            for q in range(n_terms):
+                arg = ORD[q] * (cyc * theta_m) + phases[q, b]
+                BS[q] = math.sin(arg)
+                BC[q] = math.cos(arg)
+        h = hs[j]
+        ka = k_healthy[j, 0]
+        km = k_healthy[j, 1]
+        kb = k_healthy[j, 2]
+        if per > 0:
+            r = row_of_cycle[rs + cp]
+            if r >= 0:
+                ka += dk[r, j, 0]
+                km += dk[r, j, 1]
+                kb += dk[r, j, 2]
+        if n_local == 0:
+            om0, dom0, tg0, e0, de0 = angle_terms(2 * j, 0.0, BS, BC, TS, TC, ORD, AMP,
+                                                  n_sp, n_ld, n_te, c)
+        deriv(s, ka, om0, dom0, tg0, e0, de0, c, k1, nh, hw, hz, hinv)
+        om1, dom1, tg1, e1, de1 = angle_terms(2 * j + 1, 0.0, BS, BC, TS, TC, ORD, AMP,
+                                              n_sp, n_ld, n_te, c)
+        for i in range(n_state):
+            t[i] = s[i] + 0.5 * h * k1[i]
+        deriv(t, km, om1, dom1, tg1, e1, de1, c, k2, nh, hw, hz, hinv)
+        for i in range(n_state):
+            t[i] = s[i] + 0.5 * h * k2[i]
+        deriv(t, km, om1, dom1, tg1, e1, de1, c, k3, nh, hw, hz, hinv)
+        om2, dom2, tg2, e2, de2 = angle_terms(2 * j + 2, 0.0, BS, BC, TS, TC, ORD, AMP,
+                                              n_sp, n_ld, n_te, c)
+        for i in range(n_state):
+            t[i] = s[i] + h * k3[i]
+        deriv(t, kb, om2, dom2, tg2, e2, de2, c, k4, nh, hw, hz, hinv)
+        for i in range(n_state):
+            sn[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        t0 = s[10]
+        t1 = sn[10]
+        if t_out[j_out] < t1:
+            deriv(sn, kb, om2, dom2, tg2, e2, de2, c, dn, nh, hw, hz, hinv)
+        while j_out < n_out and t_out[j_out] < t1:
+            if t_out[j_out] < t0:
+                j_out += 1
+                continue
+            u = (t_out[j_out] - t0) / (t1 - t0)
+            if n_sp > 0:  # t(phi) is not linear: solve its Hermite cubic by Newton
+                for _ in range(4):
+                    tt = ((2 * u ** 3 - 3 * u ** 2 + 1) * t0
+                          + (u ** 3 - 2 * u ** 2 + u) * h * k1[10]
+                          + (-2 * u ** 3 + 3 * u ** 2) * t1 + (u ** 3 - u ** 2) * h * dn[10])
+                    dtt = ((6 * u ** 2 - 6 * u) * t0 + (3 * u ** 2 - 4 * u + 1) * h * k1[10]
+                           + (-6 * u ** 2 + 6 * u) * t1
+                           + (3 * u ** 2 - 2 * u) * h * dn[10])
+                    u -= (tt - t_out[j_out]) / dtt
+            h00 = 2 * u ** 3 - 3 * u ** 2 + 1
+            h10 = (u ** 3 - 2 * u ** 2 + u) * h
+            h01 = -2 * u ** 3 + 3 * u ** 2
+            h11 = (u ** 3 - u ** 2) * h
+            # stiffness inside the step: quadratic through start, middle and end
+            ki = _quadratic(ka, km, kb, u)
+            if dense or c[24] != 0.0:
+                for i in range(n_state):
+                    si[i] = h00 * s[i] + h10 * k1[i] + h01 * sn[i] + h11 * dn[i]
+                # the angle terms inside the step: quadratic through start, middle, end too
+                # (they vary at shaft orders, smoothly over a step: error ~ (o h)^3 / 12)
+                omi = _quadratic(om0, om1, om2, u)
+                domi = _quadratic(dom0, dom1, dom2, u)
+                tgi = _quadratic(tg0, tg1, tg2, u)
+                ei = _quadratic(e0, e1, e2, u)
+                dei = _quadratic(de0, de1, de2, u)
+                delta, force = deriv(si, ki, omi, domi, tgi, ei, dei, c, di, nh, hw,
+                                     hz, hinv)
+                if store_state:
+                    for i in range(N_MECH):
+                        out_state[b, j_out, i] = si[i]
+                    for i in range(5):
+                        out_state[b, j_out, N_MECH + i] = di[5 + i] * omi
+                y_sensor = si[13 + 2 * nh]
+            else:
+                # constant speed, no transmission error: only delta, its rate, the sensor
+                for i in range(N_MECH):
+                    si[i] = h00 * s[i] + h10 * k1[i] + h01 * sn[i] + h11 * dn[i]
+                js = 13 + 2 * nh
+                y_sensor = h00 * s[js] + h10 * k1[js] + h01 * sn[js] + h11 * dn[js]
+                ca, sa = c[14], c[15]
+                delta = (si[0] - si[2]) * ca + (si[1] - si[3]) * sa + si[4] - c[23]
+                ddelta = (si[5] - si[7]) * ca + (si[6] - si[8]) * sa + si[9]
+                force = ki * delta + c[36] * math.sqrt(ki) * ddelta
+                if c[29] > 0.5 and (force < 0.0 or delta <= 0.0):
+                    force = 0.0
+            out_sig[b, j_out, 0] = delta
+            out_sig[b, j_out, 1] = force
+            out_sig[b, j_out, 2] = y_sensor
+            j_out += 1
+        for i in range(n_state):
+            s[i] = sn[i]
+        om0, dom0, tg0, e0, de0 = om2, dom2, tg2, e2, de2  # end of step = next start
+
+
 @nb.njit(cache=True, error_model="numpy")
 def run(state0, n0, nodes, hs, n_steps, k_healthy, period, row_start, row_of_cycle, dk,
-        params, speed, load, n_sp, n_ld, te, n_te, housing, t_out, out_sig, out_state,
-        store_state):
+        params, orders, amplitudes, phases, n_sp, n_ld, n_te, housing, t_out, out_sig,
+        out_state, store_state):
     """Integrate the batch; fill out_sig (B, n_out, 3) = (delta, force, housing acc).
 
     Step n of sample b is the grid step n0[b] + n: mesh cycle (n0+n) // n_m, node
     (n0+n) % n_m of size hs[node]; the stiffness comes from the healthy table plus, for
-    the cycles a fault touches, the sample's difference rows. Each sample runs on its own
-    (the result of a sample does not depend on the rest of the batch).
+    the cycles a fault touches, the sample's difference rows. ``orders``, ``amplitudes`` and
+    ``phases`` (n_terms, B) are the shaft-angle terms of :func:`angle_terms`. Each sample
+    runs on its own (the result of a sample does not depend on the rest of the batch).
+
+    The shaft angle of a stage is phi = n theta_m + x_k, with x_k one of the 2 n_m + 1 stage
+    offsets of a mesh cycle (step starts, midpoints, the cycle end): the sin and cos of o x_k are
+    tabulated once per sample and those of o n theta_m + psi once per mesh cycle, so no
+    transcendental function is evaluated inside the steps.
     """
     n_state, B = state0.shape[1], state0.shape[0]
     n_m = k_healthy.shape[0]
     n_out = t_out.shape[0]
     nh = housing.shape[1]
+    n_terms = orders.shape[0]
     theta_m = nodes[n_m - 1] + hs[n_m - 1]
+    n_k = 2 * n_m + 1
+    X = np.empty(n_k)  # stage offsets: step start 2j, midpoint 2j + 1, cycle end 2 n_m
+    for j in range(n_m):
+        X[2 * j] = nodes[j]
+        X[2 * j + 1] = nodes[j] + 0.5 * hs[j]
+    X[2 * n_m] = theta_m
+    dense = store_state or n_sp > 0 or n_te > 0
     s = np.empty(n_state)
     t = np.empty(n_state)
     sn = np.empty(n_state)
@@ -123,110 +304,15 @@ def run(state0, n0, nodes, hs, n_steps, k_healthy, period, row_start, row_of_cyc
     hw = np.empty(nh)
     hz = np.empty(nh)
     hinv = np.empty(nh)
+    ORD = np.empty(n_terms)
+    AMP = np.empty(n_terms)
+    BS = np.empty(n_terms)
+    BC = np.empty(n_terms)
+    TS = np.empty((n_terms, n_k))
+    TC = np.empty((n_terms, n_k))
     for b in range(B):
-        for i in range(n_state):
-            s[i] = state0[b, i]
-        for i in range(params.shape[0]):
-            c[i] = params[i, b]
-        for i in range(nh):
-            hw[i] = housing[0, i, b]
-            hz[i] = housing[1, i, b]
-            hinv[i] = housing[2, i, b]
-        j_out = 0
-        phi = (n0[b] // n_m) * theta_m + nodes[n0[b] % n_m]
-        per = period[b]
-        rs = row_start[b]
-        for n_local in range(n_steps):
-            if j_out >= n_out:
-                break
-            n = n0[b] + n_local
-            cyc = n // n_m
-            j = n - cyc * n_m
-            h = hs[j]
-            ka = k_healthy[j, 0]
-            km = k_healthy[j, 1]
-            kb = k_healthy[j, 2]
-            if per > 0:
-                r = row_of_cycle[rs + cyc % per]
-                if r >= 0:
-                    ka += dk[r, j, 0]
-                    km += dk[r, j, 1]
-                    kb += dk[r, j, 2]
-            if n_local == 0:
-                om0, dom0, tg0, e0, de0 = angle_terms(phi, speed, load, n_sp, n_ld, te,
-                                                      n_te, c, b)
-            deriv(s, ka, om0, dom0, tg0, e0, de0, c, k1, nh, hw, hz, hinv)
-            om1, dom1, tg1, e1, de1 = angle_terms(phi + 0.5 * h, speed, load, n_sp, n_ld,
-                                                  te, n_te, c, b)
-            for i in range(n_state):
-                t[i] = s[i] + 0.5 * h * k1[i]
-            deriv(t, km, om1, dom1, tg1, e1, de1, c, k2, nh, hw, hz, hinv)
-            for i in range(n_state):
-                t[i] = s[i] + 0.5 * h * k2[i]
-            deriv(t, km, om1, dom1, tg1, e1, de1, c, k3, nh, hw, hz, hinv)
-            om2, dom2, tg2, e2, de2 = angle_terms(phi + h, speed, load, n_sp, n_ld, te,
-                                                  n_te, c, b)
-            for i in range(n_state):
-                t[i] = s[i] + h * k3[i]
-            deriv(t, kb, om2, dom2, tg2, e2, de2, c, k4, nh, hw, hz, hinv)
-            for i in range(n_state):
-                sn[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-            t0 = s[10]
-            t1 = sn[10]
-            if t_out[j_out] < t1:
-                deriv(sn, kb, om2, dom2, tg2, e2, de2, c, dn, nh, hw, hz, hinv)
-            while j_out < n_out and t_out[j_out] < t1:
-                if t_out[j_out] < t0:
-                    j_out += 1
-                    continue
-                u = (t_out[j_out] - t0) / (t1 - t0)
-                if n_sp > 0:  # t(phi) is not linear: solve its Hermite cubic by Newton
-                    for _ in range(4):
-                        tt = ((2 * u ** 3 - 3 * u ** 2 + 1) * t0
-                              + (u ** 3 - 2 * u ** 2 + u) * h * k1[10]
-                              + (-2 * u ** 3 + 3 * u ** 2) * t1 + (u ** 3 - u ** 2) * h * dn[10])
-                        dtt = ((6 * u ** 2 - 6 * u) * t0 + (3 * u ** 2 - 4 * u + 1) * h * k1[10]
-                               + (-6 * u ** 2 + 6 * u) * t1
-                               + (3 * u ** 2 - 2 * u) * h * dn[10])
-                        u -= (tt - t_out[j_out]) / dtt
-                h00 = 2 * u ** 3 - 3 * u ** 2 + 1
-                h10 = (u ** 3 - 2 * u ** 2 + u) * h
-                h01 = -2 * u ** 3 + 3 * u ** 2
-                h11 = (u ** 3 - u ** 2) * h
-                # stiffness inside the step: quadratic through start, middle and end
-                ki = ka * (1 - u) * (1 - 2 * u) + km * 4 * u * (1 - u) + kb * u * (2 * u - 1)
-                pu = phi + u * h
-                if store_state or n_sp > 0 or n_te > 0 or c[24] != 0.0:
-                    for i in range(n_state):
-                        si[i] = h00 * s[i] + h10 * k1[i] + h01 * sn[i] + h11 * dn[i]
-                    omi, domi, tgi, ei, dei = angle_terms(pu, speed, load, n_sp, n_ld, te,
-                                                          n_te, c, b)
-                    delta, force = deriv(si, ki, omi, domi, tgi, ei, dei, c, di, nh, hw,
-                                         hz, hinv)
-                    if store_state:
-                        for i in range(N_MECH):
-                            out_state[b, j_out, i] = si[i]
-                        for i in range(5):
-                            out_state[b, j_out, N_MECH + i] = di[5 + i] * omi
-                    y_sensor = si[13 + 2 * nh]
-                else:
-                    # constant speed, no transmission error: only delta, its rate, the sensor
-                    for i in range(N_MECH):
-                        si[i] = h00 * s[i] + h10 * k1[i] + h01 * sn[i] + h11 * dn[i]
-                    js = 13 + 2 * nh
-                    y_sensor = h00 * s[js] + h10 * k1[js] + h01 * sn[js] + h11 * dn[js]
-                    ca, sa = c[14], c[15]
-                    delta = (si[0] - si[2]) * ca + (si[1] - si[3]) * sa + si[4] - c[23]
-                    ddelta = (si[5] - si[7]) * ca + (si[6] - si[8]) * sa + si[9]
-                    force = ki * delta + c[36] * math.sqrt(ki) * ddelta
-                    if c[29] > 0.5 and (force < 0.0 or delta <= 0.0):
-                        force = 0.0
-                out_sig[b, j_out, 0] = delta
-                out_sig[b, j_out, 1] = force
-                out_sig[b, j_out, 2] = y_sensor
-                j_out += 1
-            for i in range(n_state):
-                s[i] = sn[i]
-            phi += h
-            om0, dom0, tg0, e0, de0 = om2, dom2, tg2, e2, de2  # end of step = next start
+        _integrate_sample(b, state0, n0, hs, n_steps, k_healthy, period, row_start, row_of_cycle, dk, params, orders,
+                          amplitudes, phases, n_sp, n_ld, n_te, housing, t_out, out_sig, out_state,
+                          store_state, X, theta_m, dense, s, t, sn, k1, k2, k3, k4, dn, si, di, c, hw,
+                          hz, hinv, ORD, AMP, BS, BC, TS, TC)
     return out_sig

@@ -290,7 +290,6 @@ _P = {name: i for i, name in enumerate([
     "inv_m_e", "ratio", "f0_p", "f0_g", "damping_factor", "weight_p", "weight_g",
     "aa_omega", "aa_zeta1", "aa_zeta2"])}
 N_FIXED = len(_P)
-N_TERMS = 4  # fluctuation terms per sample (zero-padded)
 N_MECH = 10  # x_p, y_p, x_g, y_g, q and their velocities
 
 
@@ -468,10 +467,9 @@ def _param_vector(pair: GearPair, op: Operating, par: DynamicParameters, sample_
     return v
 
 
-def _terms(terms, n=N_TERMS):
+def _terms(terms, n):
+    """(order, amplitude, phase) rows, zero-padded to n."""
     out = np.zeros((n, 3))
-    if len(terms) > n:
-        raise ParameterError(f"at most {n} fluctuation terms are supported")
     for i, t in enumerate(terms):
         out[i] = t
     return out
@@ -583,19 +581,23 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
 
     params = np.stack([_param_vector(pair, op, par, anti_alias_rate or sample_rate)
                        for op, par in zip(ops, pars)])
-    speed = np.stack([_terms(op.speed_fluctuation) for op in ops])
-    load = np.stack([_terms(op.load_fluctuation) for op in ops])
     housing = np.stack([np.column_stack([2 * np.pi * np.array(p.housing.frequencies),
                                          p.housing.damping_ratios, p.housing.modal_masses])
                         for p in pars])
     # kernel layout: the batch is the last, contiguous axis
     params_k = np.ascontiguousarray(params.T)
-    speed_k = np.ascontiguousarray(speed.transpose(2, 1, 0))
-    load_k = np.ascontiguousarray(load.transpose(2, 1, 0))
     housing_k = np.ascontiguousarray(housing.transpose(2, 1, 0))
     housing_k[2] = 1.0 / housing_k[2]
-    te_k = np.ascontiguousarray(np.stack([_terms(p.transmission_error_terms, N_TE_TERMS)
-                                          for p in pars]).transpose(2, 1, 0))
+    n_sp = max(len(op.speed_fluctuation) for op in ops)
+    n_ld = max(len(op.load_fluctuation) for op in ops)
+    n_te = max(len(p.transmission_error_terms) for p in pars)
+    # shaft-angle terms (order, amplitude, phase) in the rows _dynamics_kernel.angle_terms
+    # reads: speed, load, the mesh-order transmission error, the shaft-order ones
+    terms = np.stack([np.concatenate([
+        _terms(op.speed_fluctuation, n_sp), _terms(op.load_fluctuation, n_ld),
+        [[pair.pinion.teeth, par.transmission_error_amplitude, par.transmission_error_phase]],
+        _terms(par.transmission_error_terms, n_te)]) for op, par in zip(ops, pars)])
+    terms_k = np.ascontiguousarray(terms.transpose(2, 1, 0))  # (3, n_terms, B)
     # initial state at the mean stiffness of a fixed grid (not of the integration grid, so that
     # runs on different grids start identically)
     k_mean = float(mesh_stiffness(pair, body=body, points_per_mesh=512).stiffness.mean())
@@ -609,12 +611,9 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     t_out = transient + np.arange(n_out) / sample_rate
     t_end = t_out[-1] + 2.0 / sample_rate
     n_steps = int(math.ceil(t_end * omega_max / hs.min())) + 2
-    n_sp = max(len(op.speed_fluctuation) for op in ops)
-    n_ld = max(len(op.load_fluctuation) for op in ops)
-    n_te = max(len(p.transmission_error_terms) for p in pars)
-    return dict(te=te_k, n_te=n_te, state0=state0, n0=n0, nodes=nodes, hs=hs, n_steps=n_steps, k_h=k_h,
-                period=period, row_start=row_start, row_of_cycle=row_of_cycle, dk=dk,
-                params=params_k, speed=speed_k, load=load_k, n_sp=n_sp, n_ld=n_ld,
+    return dict(terms=terms_k, n_te=n_te, state0=state0, n0=n0, nodes=nodes, hs=hs,
+                n_steps=n_steps, k_h=k_h, period=period, row_start=row_start,
+                row_of_cycle=row_of_cycle, dk=dk, params=params_k, n_sp=n_sp, n_ld=n_ld,
                 housing=housing_k, t_out=t_out, ops=ops, pars=pars, theta_m=theta_m,
                 transient=transient, steps_per_mesh=n_m)
 
@@ -674,8 +673,8 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
     _, run = _kernel()
     run(prep["state0"], prep["n0"], prep["nodes"], prep["hs"], prep["n_steps"], prep["k_h"],
         prep["period"], prep["row_start"], prep["row_of_cycle"], prep["dk"], prep["params"],
-        prep["speed"], prep["load"], prep["n_sp"], prep["n_ld"], prep["te"], prep["n_te"],
-        prep["housing"], prep["t_out"], out_sig, out_state, store_state)
+        *prep["terms"], prep["n_sp"], prep["n_ld"], prep["n_te"], prep["housing"],
+        prep["t_out"], out_sig, out_state, store_state)
     n_final = int(round(duration * sample_rate))
     t_final = np.arange(n_final) / sample_rate
     if oversample > 1:
@@ -727,10 +726,15 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
     n0 = int(prep["n0"][0])
     phi0 = (n0 // n_m) * theta_m + nodes[n0 % n_m]
     omega = c[21]
-    te, n_te = np.ascontiguousarray(prep["te"][:, :, :1]), prep["n_te"]
-    sp0 = np.ascontiguousarray(prep["speed"][:, :, :1])
-    lf_k = np.ascontiguousarray(prep["load"][:, :, :1])
     from ._dynamics_kernel import angle_terms
+
+    # the shaft-angle terms evaluated directly at phi (base angle 0, no tables)
+    ORD, AMP, PH = (np.ascontiguousarray(a[:, 0]) for a in prep["terms"])
+    BS, BC, no_table = np.sin(PH), np.cos(PH), np.zeros((ORD.size, 1))
+
+    def terms_at(phi):
+        return angle_terms(-1, phi, BS, BC, no_table, no_table, ORD, AMP, 0, prep["n_ld"],
+                           prep["n_te"], c)
 
     def stiffness(phi):
         cyc = int(math.floor(phi / theta_m + 1e-13))
@@ -746,7 +750,7 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
     out = np.empty(prep["state0"].shape[1])
 
     def rhs(phi, y):
-        _, _, tg, e, de = angle_terms(phi, sp0, lf_k, 0, prep["n_ld"], te, n_te, c, 0)
+        _, _, tg, e, de = terms_at(phi)
         deriv(y, stiffness(phi), omega, 0.0, tg, e, de, c, out, nh, hw, hz, hinv)
         return out.copy()
 
@@ -772,7 +776,7 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
         if not sol.success or sol.t.size != t_eval.size:
             raise RuntimeError(f"solve_ivp failed on [{lo}, {hi}]: {sol.message}")
         for phi, yy in zip(sol.t[:-1], sol.y[:, :-1].T):
-            _, _, tg, e, de = angle_terms(phi, sp0, lf_k, 0, prep["n_ld"], te, n_te, c, 0)
+            _, _, tg, e, de = terms_at(phi)
             delta, force = deriv(yy, stiffness(phi), omega, 0.0, tg, e, de, c, deriv_out,
                                  nh, hw, hz, hinv)
             res_dte.append(delta)
