@@ -279,7 +279,6 @@ def run(state0, n0, nodes, hs, n_steps, k_healthy, period, row_start, row_of_cyc
     """
     n_state, B = state0.shape[1], state0.shape[0]
     n_m = k_healthy.shape[0]
-    n_out = t_out.shape[0]
     nh = housing.shape[1]
     n_terms = orders.shape[0]
     theta_m = nodes[n_m - 1] + hs[n_m - 1]

@@ -340,6 +340,80 @@ def _stage_stiffness(pair, faults, body, nodes, theta_m, cycles):
     return k.reshape(cycles.size, n, 3)
 
 
+INTERPOLATION_TOLERANCE = 1e-6
+"""Largest difference (relative to the healthy peak stiffness) between the 17- and 33-point
+Chebyshev interpolants of a piece of a faulty mesh cycle for the 33-point one to be used."""
+
+
+def _lobatto(n):
+    """Chebyshev-Lobatto points on [0, 1] (n + 1 of them) and their barycentric weights."""
+    i = np.arange(n + 1)
+    x = 0.5 * (1.0 - np.cos(np.pi * i / n))
+    w = np.where(i % 2 == 0, 1.0, -1.0)
+    w[0] *= 0.5
+    w[-1] *= 0.5
+    return x, w
+
+
+def _barycentric(x_nodes, w, values, x):
+    """Barycentric interpolation of ``values`` (..., n+1) at the nodes to points x (m,)."""
+    d = x[:, None] - x_nodes[None, :]
+    exact = d == 0.0
+    d = np.where(exact, 1.0, d)
+    c = w / d
+    p = (c @ values.T) / c.sum(axis=1)[:, None]
+    hit = exact.any(axis=1)
+    if hit.any():
+        p[hit] = values.T[np.argmax(exact[hit], axis=1)]
+    return p.T
+
+
+def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_scale):
+    """:func:`_stage_stiffness` of a faulty pair through Chebyshev interpolation (N/m).
+
+    Between two contact events the mesh stiffness of a mesh cycle is a smooth function of the
+    angle, except where a fault's edge passes the contact (a spall's edge, a crack's mouth or
+    tip give jumps or kinks). Each piece between events is evaluated exactly at 33
+    Chebyshev-Lobatto points; where the 17- and 33-point interpolants agree at the stage
+    angles within ``INTERPOLATION_TOLERANCE * k_scale`` the 33-point one is used, elsewhere
+    (a piece with a fault edge) the stage angles are evaluated exactly. Two calls of
+    :func:`gearsim.mesh_stiffness` per configuration.
+    """
+    n = nodes.size
+    ends = np.append(nodes[1:], theta_m)
+    eps = 1e-9 * theta_m
+    cycles = np.asarray(cycles)
+    local = np.stack([nodes + eps, 0.5 * (nodes + ends), ends - eps], axis=-1).ravel()
+    events = sorted({0.0, *[iv[1] for iv in pair.contact_intervals()[:-1]]})
+    edges = np.array([e for e in events if e < theta_m] + [theta_m])
+    x33, w33 = _lobatto(32)
+    x17, w17 = x33[::2], _lobatto(16)[1]
+    pieces = [(ci, lo, hi) for ci in range(cycles.size) for lo, hi in zip(edges[:-1], edges[1:])]
+    pts = [cycles[ci] * theta_m + (lo + eps) + (hi - lo - 2 * eps) * x33 for ci, lo, hi in pieces]
+    k = mesh_stiffness(pair, faults=faults, body=body,
+                       angles=np.concatenate(pts)).stiffness.reshape(len(pieces), x33.size)
+    out = np.empty((cycles.size, local.size))
+    exact = []
+    for (ci, lo, hi), kv in zip(pieces, k):
+        sel = (local >= lo) & (local < hi)
+        u = (local[sel] - (lo + eps)) / (hi - lo - 2 * eps)
+        p33 = _barycentric(x33, w33, kv[None], u)[0]
+        p17 = _barycentric(x17, w17, kv[None, ::2], u)[0]
+        if np.max(np.abs(p33 - p17), initial=0.0) <= INTERPOLATION_TOLERANCE * k_scale:
+            out[ci, sel] = p33
+        else:
+            exact.append((ci, sel))
+    if exact:
+        ang = np.concatenate([cycles[ci] * theta_m + local[sel] for ci, sel in exact])
+        kx = mesh_stiffness(pair, faults=faults, body=body, angles=ang).stiffness
+        i0 = 0
+        for ci, sel in exact:
+            m = int(sel.sum())
+            out[ci, sel] = kx[i0:i0 + m]
+            i0 += m
+    return out.reshape(cycles.size, n, 3)
+
+
 def _fault_cycles(pair, faults, period):
     """Mesh cycles of one repeat period in which a faulty tooth is in contact."""
     c = np.arange(period)
@@ -567,7 +641,8 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
         faults = faults_from_list(faults)
         P = fault_period_cycles(pair, {f.member for f in faults})
         cyc = _fault_cycles(pair, faults, P)
-        diff = _stage_stiffness(pair, faults, body, nodes, theta_m, cyc) - k_h[None]
+        diff = _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cyc,
+                                             float(k_h.max())) - k_h[None]
         affected = np.any(np.abs(diff) > 1e-12 * k_h.max(), axis=(1, 2))
         row_of = np.full(P, -1, dtype=np.int64)
         idx = cyc[affected]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import gearsim
-from gearsim import Crack, DynamicParameters, Operating, ParameterError
+from gearsim import Crack, DynamicParameters, Operating, ParameterError, Spall
 from gearsim import signals
 from gearsim.dynamics import (_kernel, _param_vector, equivalent_mass, linear_matrices,
                               natural_frequencies, reference_simulation, simulate_batch)
@@ -249,3 +249,25 @@ def test_fixed_grid_makes_results_independent_of_the_batch(pair):
     assert np.array_equal(alone["housing_acceleration"][0], mixed["housing_acceleration"][0])
     with pytest.raises(ParameterError, match="grid_speed_range"):
         simulate_batch(pair, [fast], duration=0.01, grid_speed_range=(500.0, 1000.0))
+
+
+@pytest.mark.parametrize("faults", [
+    [Crack("pinion", 3, depth=1.5e-3)],
+    [Crack("gear", 5, depth=1e-3, front="parabolic")],
+    [Spall("pinion", 3, center=0.0395, length=2e-3, width=6e-3, depth=0.5e-3,
+           shape="elliptical", angle=0.3)],
+])
+def test_interpolated_fault_tables_match_the_exact_ones(pair, faults):
+    # the stiffness tables of faulty cycles come from Chebyshev interpolation where the
+    # stiffness is smooth and from exact evaluation elsewhere; both agree to the tolerance
+    from gearsim.dynamics import (INTERPOLATION_TOLERANCE, _angle_grid, _fault_cycles,
+                                  _stage_stiffness, _stage_stiffness_interpolated)
+    from gearsim.mesh import fault_period_cycles
+    nodes, theta_m = _angle_grid(pair, 200)
+    k_h = _stage_stiffness(pair, (), "improved", nodes, theta_m, 1)[0]
+    cyc = _fault_cycles(pair, faults, fault_period_cycles(pair, {f.member for f in faults}))
+    exact = _stage_stiffness(pair, faults, "improved", nodes, theta_m, cyc)
+    interp = _stage_stiffness_interpolated(pair, faults, "improved", nodes, theta_m, cyc,
+                                           k_h.max())
+    assert np.max(np.abs(interp - exact)) <= 2 * INTERPOLATION_TOLERANCE * k_h.max()
+    assert np.max(np.abs(exact - k_h[None])) > 1e-3 * k_h.max()  # the fault is in the tables
