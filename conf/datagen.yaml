@@ -1,4 +1,5 @@
 # python -m datagen out=PATH n_instances=N workers=W seed=S [group=option ...] [key=value ...]
+# on Dask: executor=dask [dask.address=tcp://HOST:PORT] [dask.write=workers|client] (docs/scale-out.md)
 defaults:
   - datagen_schema
   - pair: seed_dynamics
@@ -10,6 +11,12 @@ defaults:
 out: outputs/dataset.h5
 n_instances: 64
 workers: 1
+executor: processes        # processes | dask
+dask:
+  address: null            # tcp://HOST:PORT of a running scheduler; null: a LocalCluster
+  n_workers: null          # LocalCluster worker processes (1 thread each); null: workers
+  write: workers           # workers: shards into <out>.parts/ (shared filesystem) | client
+  connect_timeout: 30.0    # s
 seed: 0
 shard_size: 8
 windows_per_instance: 4

@@ -12,12 +12,15 @@ from typing import Dict, List, Optional
 
 from gearsim import ParameterError
 
-__all__ = ["PairConfig", "ScenarioConfig", "OperatingConfig", "DomainConfig", "DatagenConfig",
-           "register", "validate", "FAULT_TYPES", "LOCATIONS", "SPLITS"]
+__all__ = ["PairConfig", "ScenarioConfig", "OperatingConfig", "DomainConfig", "DaskConfig",
+           "DatagenConfig", "register", "validate", "FAULT_TYPES", "LOCATIONS", "SPLITS",
+           "EXECUTORS", "DASK_WRITERS"]
 
 FAULT_TYPES = ("healthy", "crack", "spall", "crack_spall")
 LOCATIONS = ("none", "pinion", "gear", "both")
 SPLITS = ("train", "val", "test")
+EXECUTORS = ("processes", "dask")
+DASK_WRITERS = ("workers", "client")
 
 
 @dataclass
@@ -76,10 +79,26 @@ class DomainConfig:
 
 
 @dataclass
+class DaskConfig:
+    """The Dask executor (``executor=dask``, datagen/dask_executor.py; docs/scale-out.md).
+
+    One Dask task is one shard of ``shard_size`` instances, exactly the blocks of the processes
+    executor, so the data are the same bytes.
+    """
+    address: Optional[str] = None       # tcp://HOST:PORT of a running scheduler; None: LocalCluster
+    n_workers: Optional[int] = None     # LocalCluster processes, 1 thread each; None: ``workers``
+    write: str = "workers"              # workers: into <out>.parts/ (a filesystem all share);
+    #                                     client: shards come back and this process writes them
+    connect_timeout: float = 30.0       # s to reach the scheduler at ``address``
+
+
+@dataclass
 class DatagenConfig:
     out: str = "outputs/dataset.h5"
     n_instances: int = 64
     workers: int = 1
+    executor: str = "processes"         # processes (multiprocessing Pool) or dask
+    dask: DaskConfig = field(default_factory=DaskConfig)
     seed: int = 0
     shard_size: int = 8
     windows_per_instance: int = 4
@@ -145,6 +164,16 @@ def validate(cfg) -> None:
         raise ParameterError(f"n_instances must be >= 1, got {cfg.n_instances}")
     if cfg.workers < 1:
         raise ParameterError(f"workers must be >= 1, got {cfg.workers}")
+    if cfg.executor not in EXECUTORS:
+        raise ParameterError(f"executor must be one of {', '.join(EXECUTORS)}, got "
+                             f"{cfg.executor!r}")
+    if cfg.dask.write not in DASK_WRITERS:
+        raise ParameterError(f"dask.write must be one of {', '.join(DASK_WRITERS)}, got "
+                             f"{cfg.dask.write!r}")
+    if cfg.dask.n_workers is not None and cfg.dask.n_workers < 1:
+        raise ParameterError(f"dask.n_workers must be >= 1, got {cfg.dask.n_workers}")
+    if not cfg.dask.connect_timeout > 0:
+        raise ParameterError(f"dask.connect_timeout must be > 0 s, got {cfg.dask.connect_timeout}")
     if cfg.shard_size < 1:
         raise ParameterError(f"shard_size must be >= 1, got {cfg.shard_size}")
     if cfg.windows_per_instance < 1:

@@ -18,6 +18,7 @@ import math
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -34,10 +35,11 @@ from .config import validate
 from .sampling import build_pair, sample_instance, speed_bounds
 from .schema import CLASS_NAMES, FORMAT_NAME, SCHEMA_VERSION, DatasetError
 
-__all__ = ["run", "generate_shard", "config_hash"]
+__all__ = ["run", "generate_shard", "compute_shard", "write_shard", "config_hash"]
 
 UNITS = {"housing_acceleration": "m/s^2", "dte": "m", "mesh_force": "N"}
-_RUNTIME_KEYS = ("workers", "overwrite", "keep_parts", "progress", "out", "hydra")
+_RUNTIME_KEYS = ("workers", "overwrite", "keep_parts", "progress", "out", "hydra", "executor",
+                 "dask")
 
 
 def config_hash(cfg) -> str:
@@ -83,8 +85,11 @@ def _quantise(x, bits, headroom):
 
 def generate_shard(cfg, shard: int, parts: Path) -> Path:
     """Compute shard ``shard`` and write it atomically to ``parts``; return its path."""
-    import h5py
+    return write_shard(cfg, shard, compute_shard(cfg, shard), parts)
 
+
+def compute_shard(cfg, shard: int) -> dict:
+    """Arrays of shard ``shard``: ``signals``, ``labels/*``, ``instances/*`` (pure: no I/O)."""
     pair = build_pair(cfg)
     n = cfg.n_instances
     first = shard * cfg.shard_size
@@ -119,23 +124,40 @@ def generate_shard(cfg, shard: int, parts: Path) -> Path:
     table["instance_id"] = np.array(indices, dtype=np.int64)
     table["initial_angle"] = np.array([it["initial_angle"] for it in insts])
     faults_json = [json.dumps([_fault_dict(f) for f in it["faults"]]) for it in insts]
+    return {"signals": signals, "labels": labels, "instances": table, "faults": faults_json}
 
+
+def write_shard(cfg, shard: int, data: dict, parts: Path) -> Path:
+    """Write the arrays of :func:`compute_shard` as ``parts/shard_NNNNN.h5``, atomically.
+
+    The file is written under a temporary name unique to this host and process, fsynced and
+    renamed; its SHA-256 sidecar is written (also by rename) only after that, so a writer killed at
+    any point leaves no valid-looking shard. Writing the same shard twice is harmless.
+    """
+    import h5py
+
+    parts = Path(parts)
     final = parts / f"shard_{shard:05d}.h5"
-    tmp = parts / f".shard_{shard:05d}.h5.tmp{os.getpid()}"
-    with h5py.File(tmp, "w") as f:
-        f.create_dataset("signals", data=signals)
-        for key, v in labels.items():
-            f.create_dataset(f"labels/{key}", data=v)
-        for key, v in table.items():
-            f.create_dataset(f"instances/{key}", data=v)
-        f.create_dataset("instances/faults", data=np.array(faults_json, dtype=object),
-                         dtype=h5py.string_dtype())
-        f.attrs["config_hash"] = config_hash(cfg)
-        f.attrs["shard"] = shard
-    with open(tmp, "rb+") as fh:
-        os.fsync(fh.fileno())
-    os.replace(tmp, final)
-    side = parts / f".shard_{shard:05d}.sha256.tmp{os.getpid()}"
+    tag = f"{socket.gethostname()}-{os.getpid()}"
+    tmp = parts / f".shard_{shard:05d}.h5.tmp{tag}"
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.create_dataset("signals", data=data["signals"])
+            for key, v in data["labels"].items():
+                f.create_dataset(f"labels/{key}", data=v)
+            for key, v in data["instances"].items():
+                f.create_dataset(f"instances/{key}", data=v)
+            f.create_dataset("instances/faults", data=np.array(data["faults"], dtype=object),
+                             dtype=h5py.string_dtype())
+            f.attrs["config_hash"] = config_hash(cfg)
+            f.attrs["shard"] = shard
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, final)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    side = parts / f".shard_{shard:05d}.sha256.tmp{tag}"
     side.write_text(_sha256(final))
     os.replace(side, final.with_suffix(".sha256"))
     return final
@@ -166,6 +188,24 @@ def _worker(args):
     cfg = OmegaConf.create(cfg_yaml)
     generate_shard(cfg, shard, Path(parts))
     return shard
+
+
+# --------------------------------------------------------------------- executors
+# An executor computes and writes every shard in ``todo`` into ``parts`` (each one atomically,
+# with its checksum) and calls ``done(shard)`` as each completes, in any order. This one uses the
+# current process for one worker and a spawn Pool otherwise; datagen.dask_executor is the other.
+def map_shards_processes(cfg, todo, parts: Path, done) -> None:
+    if cfg.workers == 1 or len(todo) <= 1:
+        for s in todo:
+            generate_shard(cfg, s, parts)
+            done(s)
+        return
+    import multiprocessing as mp
+    cfg_yaml = OmegaConf.to_yaml(cfg)
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(processes=cfg.workers) as pool:
+        for s in pool.imap_unordered(_worker, [(cfg_yaml, s, str(parts)) for s in todo]):
+            done(s)
 
 
 # ---------------------------------------------------------------------- assembly
@@ -286,18 +326,16 @@ def run(cfg) -> dict:
     progress = _Progress(cfg.n_instances, cfg.progress)
     progress.update(resumed * cfg.shard_size if resumed else 0)
     t0 = time.perf_counter()
-    cfg_yaml = OmegaConf.to_yaml(cfg)
+
+    def done(s):
+        progress.update(min(cfg.shard_size, cfg.n_instances - s * cfg.shard_size))
+
+    if cfg.executor == "dask":
+        from .dask_executor import map_shards
+    else:
+        map_shards = map_shards_processes
     try:
-        if cfg.workers == 1 or len(todo) <= 1:
-            for s in todo:
-                generate_shard(cfg, s, parts)
-                progress.update(min(cfg.shard_size, cfg.n_instances - s * cfg.shard_size))
-        else:
-            import multiprocessing as mp
-            ctx = mp.get_context("spawn")
-            with ctx.Pool(processes=cfg.workers) as pool:
-                for s in pool.imap_unordered(_worker, [(cfg_yaml, s, str(parts)) for s in todo]):
-                    progress.update(min(cfg.shard_size, cfg.n_instances - s * cfg.shard_size))
+        map_shards(cfg, todo, parts, done)
     except KeyboardInterrupt:
         print(f"\ninterrupted: {len(list(parts.glob('shard_*.sha256')))} of {n_shards} shards "
               "complete; run the same command again to resume", file=sys.stderr)
@@ -318,8 +356,9 @@ def run(cfg) -> dict:
     rate = windows / wall if wall > 0 else float("nan")
     if cfg.progress:
         print(file=sys.stderr)
+    how = f"{cfg.workers} workers" if cfg.executor == "processes" else "dask executor"
     print(f"wrote {out}: {cfg.n_instances * cfg.windows_per_instance} windows from "
           f"{cfg.n_instances} instances; {windows} windows generated in {wall:.1f} s "
-          f"({rate:.1f} windows/s, {cfg.workers} workers)")
+          f"({rate:.1f} windows/s, {how})")
     return {"status": "written", "out": str(out), "generated_shards": len(todo),
             "resumed_shards": resumed, "windows_per_second": rate, "wall_seconds": wall}
