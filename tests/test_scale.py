@@ -133,3 +133,139 @@ def test_dask_key_typo_is_refused(tmp_path):
     from hydra.errors import ConfigCompositionException
     with pytest.raises(ConfigCompositionException, match="adress"):
         make_cfg(tmp_path, "dask.adress=tcp://x:1")
+
+
+# ------------------------------------------------------------------------------------- DDP
+@pytest.fixture(scope="module")
+def train_data(tmp_path_factory):
+    """The tiny dataset of tests/test_train.py: 22 train, 2 val, 8 test windows."""
+    tmp = tmp_path_factory.mktemp("train_data")
+    register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="datagen", overrides=[
+            f"out={tmp / 'd.h5'}", "n_instances=16", "shard_size=4", "windows_per_instance=2",
+            "window_samples=1024", "record_duration=0.1", "transient=0.02", "progress=false",
+            "domain=clean", "split_fractions=[0.5,0.25,0.25]"])
+    run(cfg)
+    return tmp / "d.h5"
+
+
+DDP_ARGS = ["trainer.max_epochs=1", "data.batch_size=8", "baseline=false", "model.dropout=0",
+            "trainer.device=cpu"]
+
+
+def test_the_distributed_sampler_deals_the_one_process_batches():
+    """Global step b of W ranks (batch B / W each) holds exactly one-process batch b."""
+    import torch
+
+    from train.distributed import Context
+    from train.engine import _loader
+
+    data = list(range(22))
+    for epoch in (0, 3):
+        one = [b.tolist() for b in _loader(data, 8, True, 0, 5 + epoch)]
+        ranks = []
+        for r in range(2):
+            ctx = Context(rank=r, world_size=2)
+            ranks.append([b.tolist() for b in _loader(data, ctx.per_rank_batch(8), True, 0,
+                                                      5 + epoch,
+                                                      ctx.train_sampler(data, 5, epoch))])
+        assert len(ranks[0]) == len(ranks[1]) == len(one) == 3
+        for b, batch in enumerate(one):
+            assert sorted(ranks[0][b] + ranks[1][b]) == sorted(batch)
+    assert isinstance(ctx.train_sampler(data, 5, 0), torch.utils.data.DistributedSampler)
+    with pytest.raises(ParameterError, match=r"data.batch_size \(7\) is the global batch"):
+        Context(world_size=2).per_rank_batch(7)
+
+
+def test_torchrun_two_processes_match_one_process(train_data, tmp_path):
+    """One epoch under ``torchrun --nproc_per_node=2`` (gloo, CPU) against one process with the
+    same global batch (8 = 2 x 4) and dropout off (its masks are drawn per process).
+
+    Why they agree, and how closely: the shares of each global step are the one-process batch;
+    batch norm is synchronised, so it normalises with the statistics of the global batch; DDP
+    averages the two ranks' mean-loss gradients, which is the global mean gradient. What is left
+    is float summation order (measured: loss 4e-7 relative, weights 3e-7): tolerance 1e-5. One
+    exception: the convolution biases that a batch norm follows have a true gradient of zero (the
+    norm removes them), so Adam turns round-off into steps of about +-lr in either run; those
+    biases and the running means that absorb them are only bounded by 2 lr x steps (measured
+    9e-3 against 1.2e-2). The outputs do not depend on them in training, and the test predictions
+    (confusion matrices) must agree exactly.
+    """
+    import torch
+    from hydra.core.global_hydra import GlobalHydra
+
+    from train.engine import run as train
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="train", overrides=[
+            f"data.path={train_data}", f"output_dir={tmp_path / 'one'}", *DDP_ARGS])
+    one = train(cfg)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    for key in ("WORLD_SIZE", "RANK", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT"):
+        env.pop(key, None)
+    proc = subprocess.run(
+        [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+         "-m", "train", f"data.path={train_data}", f"output_dir={tmp_path / 'two'}",
+         f"hydra.run.dir={tmp_path / 'hydra'}", *DDP_ARGS],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.count("epoch 0: loss") == 1  # printed by rank 0 only
+    two = json.loads((tmp_path / "two" / "metrics.json").read_text())
+    h1, h2 = one["history"][0], two["history"][0]
+    assert h2["loss"] == pytest.approx(h1["loss"], rel=1e-5)
+    assert h2["val_fault_type_macro_f1"] == h1["val_fault_type_macro_f1"]
+    for task in ("fault_type", "severity", "location"):
+        assert two["test"][task]["confusion"] == one["test"][task]["confusion"], task
+    a = torch.load(tmp_path / "one" / "best.pt", weights_only=True)["model_state"]
+    b = torch.load(tmp_path / "two" / "best.pt", weights_only=True)["model_state"]
+    assert a.keys() == b.keys()
+    lr, steps = 0.002, 3
+    norm_follows = {k for k in a if k.endswith(".bias") and k.startswith("features.")
+                    and f"features.{int(k.split('.')[1]) + 1}.running_mean" in a}
+    for k in a:
+        if not a[k].is_floating_point():
+            assert torch.equal(a[k], b[k]), k
+            continue
+        loose = k in norm_follows or k.endswith("running_mean")
+        tol = 2 * lr * steps if loose else 1e-5
+        assert float((a[k] - b[k]).abs().max()) <= tol, k
+    assert not list((tmp_path / "two").glob("*.tmp*"))
+
+
+# ---------------------------------------------------------------------------- SLURM sweeps
+def test_slurm_launcher_config_composes_into_an_sbatch_script(tmp_path, monkeypatch):
+    """hydra/launcher=slurm composes with the train config, and submitit accepts every one of its
+    parameters (the script is built, nothing is submitted; a dummy srun stands in for SLURM)."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    submitit = pytest.importorskip("submitit")
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra_plugins.hydra_submitit_launcher.config import BaseQueueConf
+    from omegaconf import OmegaConf
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="train", return_hydra_config=True, overrides=[
+            "hydra/launcher=slurm", "data.path=x.h5", "hydra.launcher.partition=gpu",
+            f"hydra.launcher.submitit_folder={tmp_path / 'sub'}"])
+    launcher = OmegaConf.to_container(cfg.hydra.launcher)
+    assert launcher["_target_"].endswith("submitit_launcher.SlurmLauncher")
+    (tmp_path / "bin").mkdir()
+    (tmp_path / "bin" / "srun").write_text("#!/bin/sh\nexit 1\n")
+    (tmp_path / "bin" / "srun").chmod(0o755)
+    monkeypatch.setenv("PATH", f"{tmp_path / 'bin'}{os.pathsep}{os.environ['PATH']}")
+    launcher.pop("_target_")
+    launcher["name"] = "train"
+    ex = submitit.AutoExecutor(cluster="slurm", folder=launcher.pop("submitit_folder"),
+                               slurm_max_num_timeout=launcher.pop("max_num_timeout"))
+    base = set(OmegaConf.structured(BaseQueueConf).keys())  # the launcher's own mapping
+    ex.update_parameters(**{k if k in base else f"slurm_{k}": v for k, v in launcher.items()})
+    script = ex._executor._make_submission_file_text("python -m train", "uid")
+    for line in ("--partition=gpu", "--gpus-per-node=1", "--cpus-per-task=8", "--time=120",
+                 "--signal=USR2@120", "--mem=32GB"):
+        assert f"#SBATCH {line}" in script, line
+    with pytest.raises(Exception, match="partion"):
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            compose(config_name="train", return_hydra_config=True,
+                    overrides=["hydra/launcher=slurm", "hydra.launcher.partion=gpu"])

@@ -23,6 +23,7 @@ from torch.utils.data import DataLoader
 from datagen.schema import CLASS_NAMES, SCHEMA_VERSION, DatasetError, check_dataset
 from gearsim import ParameterError
 
+from . import distributed
 from .data import TASKS, GearWindows, channel_statistics, split_indices
 
 __all__ = ["run", "evaluate", "load_checkpoint", "CHECKPOINT_FORMAT"]
@@ -39,11 +40,12 @@ def _device(name: str) -> torch.device:
 CLASS_COUNTS = {t: len(CLASS_NAMES[t]) for t in TASKS}
 
 
-def _loader(ds, batch_size, shuffle, num_workers, seed):
+def _loader(ds, batch_size, shuffle, num_workers, seed, sampler=None):
     g = torch.Generator()
     g.manual_seed(seed)
-    return DataLoader(ds, batch_size=batch_size, shuffle=shuffle, num_workers=num_workers,
-                      generator=g, persistent_workers=False)
+    return DataLoader(ds, batch_size=batch_size, shuffle=shuffle and sampler is None,
+                      sampler=sampler, num_workers=num_workers, generator=g,
+                      persistent_workers=False)
 
 
 def _predict(model, loader, device):
@@ -195,12 +197,25 @@ def _speed_range(path) -> list:
 
 
 def run(cfg) -> dict:
-    """Train, evaluate and report; returns the metrics dict (also in metrics.json)."""
+    """Train, evaluate and report; returns the metrics dict (also in metrics.json).
+
+    Under torchrun (WORLD_SIZE > 1) this is distributed data parallel: see train/distributed.py
+    for the semantics (global batch, sampler, synchronised batch norm, rank-0 outputs).
+    """
+    ctx = distributed.setup(_device(cfg.trainer.device))
+    try:
+        return _run(cfg, ctx)
+    finally:
+        ctx.close()
+
+
+def _run(cfg, ctx) -> dict:
     out_dir = Path(cfg.output_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if ctx.is_main:
+        out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
-    device = _device(cfg.trainer.device)
+    device = ctx.device
     if device.type == "cpu":
         torch.use_deterministic_algorithms(True)
     path = cfg.data.path
@@ -212,8 +227,9 @@ def run(cfg) -> dict:
     val_ds = GearWindows(path, split_indices(path, "val"), mean, std)
     classes = CLASS_COUNTS
     model = instantiate(cfg.model, in_channels=len(info["channels"]), classes=classes).to(device)
-    optimizer = instantiate(cfg.optim)(params=model.parameters())
     weights = {t: float(cfg.trainer.loss_weights.get(t, 0.0)) for t in TASKS}
+    model = ctx.wrap(model, find_unused_parameters=min(weights.values()) <= 0)
+    optimizer = instantiate(cfg.optim)(params=model.parameters())
     loss_fn = torch.nn.CrossEntropyLoss()
     meta = {"format": CHECKPOINT_FORMAT, "schema_version": SCHEMA_VERSION,
             "config": OmegaConf.to_yaml(cfg), "classes": classes,
@@ -223,9 +239,13 @@ def run(cfg) -> dict:
             "sample_rate": info["sample_rate"], "speed_range_rpm": _speed_range(path)}
     start_epoch, best, best_epoch, history, stale = 0, -math.inf, -1, [], 0
     last = out_dir / "last.pt"
-    if cfg.trainer.resume and last.exists():
-        ck = torch.load(last, map_location=device, weights_only=True)
-        model.load_state_dict(ck["model_state"])
+    ck = None
+    if cfg.trainer.resume and ctx.is_main and last.exists():
+        ck = torch.load(last, map_location="cpu" if ctx.distributed else device,
+                        weights_only=True)
+    ck = ctx.broadcast(ck)  # rank 0's checkpoint on every rank
+    if ck is not None:
+        ctx.unwrap(model).load_state_dict(ck["model_state"])
         optimizer.load_state_dict(ck["optimizer_state"])
         start_epoch, best, best_epoch = ck["epoch"] + 1, ck["best"], ck["best_epoch"]
         history, stale = list(ck["history"]), ck["stale"]
@@ -235,9 +255,10 @@ def run(cfg) -> dict:
         train_ds.epoch = epoch
         model.train()
         t0 = time.perf_counter()
-        total = 0.0
-        for x, y in _loader(train_ds, cfg.data.batch_size, True, cfg.data.num_workers,
-                            cfg.seed + epoch):
+        total, seen = 0.0, 0
+        for x, y in _loader(train_ds, ctx.per_rank_batch(cfg.data.batch_size), True,
+                            cfg.data.num_workers, cfg.seed + epoch,
+                            ctx.train_sampler(train_ds, cfg.seed, epoch)):
             x = x.to(device)
             out = model(x)
             loss = sum(weights[t] * loss_fn(out[t], y[t].to(device)) for t in TASKS
@@ -246,30 +267,44 @@ def run(cfg) -> dict:
             loss.backward()
             optimizer.step()
             total += loss.item() * x.shape[0]
+            seen += x.shape[0]
+        total, seen = ctx.sum(total, seen)  # over ranks
         t_train += time.perf_counter() - t0
         n_train += len(train_ds)
-        pred, _, truth = _predict(model, _loader(val_ds, 256, False, 0, 0), device)
+        pred, _, truth = ctx.predict_split(lambda m, ld: _predict(m, ld, device), model, val_ds,
+                                           lambda d: _loader(d, 256, False, 0, 0))
         vm = _metrics(pred, truth)
         score = vm["fault_type"]["macro_f1"]
-        history.append({"epoch": epoch, "loss": total / len(train_ds),
+        history.append({"epoch": epoch, "loss": total / seen,
                         "val_fault_type_macro_f1": score,
                         "val_fault_type_accuracy": vm["fault_type"]["accuracy"]})
-        print(f"epoch {epoch}: loss {total / len(train_ds):.4f}, val fault-type macro-F1 "
-              f"{score:.3f}")
+        if ctx.is_main:
+            print(f"epoch {epoch}: loss {total / seen:.4f}, val fault-type macro-F1 "
+                  f"{score:.3f}")
+        state = ctx.unwrap(model).state_dict()
         if score > best:
             best, best_epoch, stale = score, epoch, 0
-            torch.save({**meta, "model_state": model.state_dict(), "epoch": epoch},
-                       out_dir / "best.pt")
+            if ctx.is_main:
+                torch.save({**meta, "model_state": state, "epoch": epoch}, out_dir / "best.pt")
         else:
             stale += 1
-        torch.save({**meta, "model_state": model.state_dict(),
-                    "optimizer_state": optimizer.state_dict(), "epoch": epoch, "best": best,
-                    "best_epoch": best_epoch, "history": history, "stale": stale}, last)
+        if ctx.is_main:
+            torch.save({**meta, "model_state": state,
+                        "optimizer_state": optimizer.state_dict(), "epoch": epoch, "best": best,
+                        "best_epoch": best_epoch, "history": history, "stale": stale}, last)
         if stale >= cfg.trainer.patience:
             print(f"early stop: no improvement for {stale} epochs")
             break
     metrics = {"best_epoch": best_epoch, "history": history,
                "train_windows_per_second": n_train / t_train if t_train else None}
+    ctx.barrier()  # every rank done training and the last checkpoint written
+    if ctx.is_main:  # the other ranks leave now rather than idle past the group's timeout
+        _finish(cfg, path, out_dir, metrics)
+    return metrics
+
+
+def _finish(cfg, path, out_dir: Path, metrics: dict) -> None:
+    """Final evaluations (of best.pt), the feature baseline, metrics.json and report.md."""
     evals = {"test": (path, "test")}
     for extra in cfg.data.extra_eval or []:
         evals[Path(extra).stem] = (extra, "all")
@@ -279,7 +314,6 @@ def run(cfg) -> dict:
         metrics["baseline_fault_type_accuracy"] = _baseline(path, evals, cfg.seed)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     _report(out_dir, metrics, evals, cfg)
-    return metrics
 
 
 def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
