@@ -105,6 +105,7 @@ def test_killed_dask_worker_costs_only_its_unfinished_block(reference, tmp_path)
     repeated = [s for s in set(writes) if writes.count(s) > 1]
     assert len(writes) == 8 and len(repeated) == 1, writes  # 7 shards, one of them twice
     assert set(writes) == set(range(1, 8))
+    assert list(parts.glob(".shard_*.h5.tmpkilled"))  # the partial file it left is not a shard
     assert_same_data(reference, tmp_path / "d.h5")
 
 
