@@ -157,7 +157,7 @@ DDP_ARGS = ["trainer.max_epochs=1", "data.batch_size=8", "baseline=false", "mode
 
 def test_the_distributed_sampler_deals_the_one_process_batches():
     """Global step b of W ranks (batch B / W each) holds exactly one-process batch b."""
-    import torch
+    torch = pytest.importorskip("torch")
 
     from train.distributed import Context
     from train.engine import _loader
@@ -193,7 +193,7 @@ def test_torchrun_two_processes_match_one_process(train_data, tmp_path):
     9e-3 against 1.2e-2). The outputs do not depend on them in training, and the test predictions
     (confusion matrices) must agree exactly.
     """
-    import torch
+    torch = pytest.importorskip("torch")
     from hydra.core.global_hydra import GlobalHydra
 
     from train.engine import run as train
