@@ -59,6 +59,8 @@ def test_other_model_and_resume(dataset, tmp_path):
     run(train_cfg(dataset, tmp_path / "r", "model=resnet1d", "trainer.max_epochs=1"))
     m = run(train_cfg(dataset, tmp_path / "r", "model=resnet1d", "trainer.max_epochs=2"))
     assert [h["epoch"] for h in m["history"]] == [0, 1]  # epoch 0 came from the checkpoint
+    s = run(train_cfg(dataset, tmp_path / "s", "model=spectrum_cnn", "trainer.max_epochs=1"))
+    assert 0.0 <= s["test"]["fault_type"]["accuracy"] <= 1.0
 
 
 def test_checkpoint_of_another_model_or_a_foreign_file_is_refused(dataset, tmp_path):
@@ -148,3 +150,35 @@ def test_ingest_then_evaluate(trained, dataset, tmp_path):
     with pytest.raises(ParameterError, match="fault_type must be one of"):
         ingest(tmp_path / "bad.h5", tmp_path / "bad.csv", 20000.0, window=1024)
     assert not (tmp_path / "bad.h5").exists()
+
+
+@pytest.mark.parametrize("name", ["WDCNN", "ResNet1D", "SpectrumCNN"])
+def test_models_are_invariant_to_the_window_gain_and_offset(name):
+    # the models standardise each window, so a sensor's sensitivity and a DC offset change
+    # nothing; without standardisation the output would change with the gain
+    import train.models as models
+    torch.manual_seed(0)
+    classes = {"fault_type": 4, "severity": 4, "location": 4}
+    model = getattr(models, name)(in_channels=1, classes=classes).eval()
+    x = torch.randn(3, 1, 1024)
+    with torch.no_grad():
+        a = model(x)
+        b = model(7.5 * x + 0.3)
+    for t in classes:
+        assert a[t].shape == (3, 4)
+        assert torch.allclose(a[t], b[t], atol=1e-4)
+    if name == "WDCNN":
+        raw = models.WDCNN(in_channels=1, classes=classes, standardise=False).eval()
+        with torch.no_grad():
+            assert not torch.allclose(raw(x)["fault_type"], raw(7.5 * x)["fault_type"], atol=1e-3)
+
+
+def test_spectrum_model_sees_a_sine_at_its_frequency():
+    from train.models import SpectrumCNN
+    m = SpectrumCNN(in_channels=1, classes={"fault_type": 4}, max_fraction=1.0)
+    n = 1024
+    x = torch.sin(2 * torch.pi * 100 * torch.arange(n) / n)[None, None]
+    s = m.spectrum(x)[0, 0]
+    assert s.shape[0] == n // 2 + 1 and int(s.argmax()) == 100
+    with pytest.raises(ValueError, match="max_fraction"):
+        SpectrumCNN(in_channels=1, classes={"fault_type": 4}, max_fraction=0.0)

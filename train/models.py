@@ -5,7 +5,17 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-__all__ = ["WDCNN", "ResNet1D", "MultiHead"]
+__all__ = ["WDCNN", "ResNet1D", "SpectrumCNN", "MultiHead", "standardise"]
+
+
+def standardise(x, eps: float = 1e-8):
+    """Each window and channel to zero mean and unit RMS (gain and offset invariance).
+
+    A rig's sensor sensitivity, transfer path and load level scale the whole signal; the fault
+    shows in its shape. Part of the model, so training, evaluation and prediction agree.
+    """
+    x = x - x.mean(dim=-1, keepdim=True)
+    return x / (x.pow(2).mean(dim=-1, keepdim=True).sqrt() + eps)
 
 
 class MultiHead(nn.Module):
@@ -26,8 +36,10 @@ class WDCNN(nn.Module):
     """
 
     def __init__(self, in_channels: int, classes: dict, first_kernel: int = 64,
-                 first_stride: int = 16, width: int = 32, blocks: int = 4, dropout: float = 0.2):
+                 first_stride: int = 16, width: int = 32, blocks: int = 4, dropout: float = 0.2,
+                 standardise: bool = True):
         super().__init__()
+        self.standardise = standardise
         layers = [nn.Conv1d(in_channels, 16, first_kernel, stride=first_stride,
                             padding=first_kernel // 2), nn.BatchNorm1d(16), nn.ReLU(),
                   nn.MaxPool1d(2)]
@@ -42,7 +54,7 @@ class WDCNN(nn.Module):
         self.heads = MultiHead(c, classes)
 
     def forward(self, x):
-        return self.heads(self.features(x))
+        return self.heads(self.features(standardise(x) if self.standardise else x))
 
 
 class _Residual(nn.Module):
@@ -62,8 +74,10 @@ class _Residual(nn.Module):
 class ResNet1D(nn.Module):
     """A small 1D ResNet: strided stem, residual stages, global average pooling, heads."""
 
-    def __init__(self, in_channels: int, classes: dict, width: int = 32, stages: int = 3):
+    def __init__(self, in_channels: int, classes: dict, width: int = 32, stages: int = 3,
+                 standardise: bool = True):
         super().__init__()
+        self.standardise = standardise
         layers = [nn.Conv1d(in_channels, width, 15, stride=4, padding=7), nn.BatchNorm1d(width),
                   nn.ReLU(), nn.MaxPool1d(2)]
         c = width
@@ -75,4 +89,43 @@ class ResNet1D(nn.Module):
         self.heads = MultiHead(c, classes)
 
     def forward(self, x):
-        return self.heads(self.features(x))
+        return self.heads(self.features(standardise(x) if self.standardise else x))
+
+
+class SpectrumCNN(nn.Module):
+    """A 1D CNN over the window's log amplitude spectrum.
+
+    Gear faults show as sidebands at the faulty shaft's rate around the mesh harmonics and as
+    changes of the resonance bands; the spectrum makes them stationary features that a few
+    convolutions over frequency and a global pooling pick up whatever the window's start. The
+    window is standardised, Hann-windowed, transformed (``torch.fft.rfft``), and the bins up to
+    ``max_fraction`` of the Nyquist frequency kept as log(1 + |X|).
+    """
+
+    def __init__(self, in_channels: int, classes: dict, width: int = 32, blocks: int = 5,
+                 kernel: int = 7, max_fraction: float = 0.5, dropout: float = 0.2):
+        super().__init__()
+        if not 0 < max_fraction <= 1:
+            raise ValueError("max_fraction must lie in (0, 1]")
+        self.max_fraction = max_fraction
+        layers, c = [], in_channels
+        for b in range(blocks):
+            out = width * (2 if b >= blocks // 2 else 1)
+            layers += [nn.Conv1d(c, out, kernel, padding=kernel // 2), nn.BatchNorm1d(out),
+                       nn.ReLU(), nn.MaxPool1d(2)]
+            c = out
+        self.features = nn.Sequential(*layers, nn.AdaptiveMaxPool1d(1), nn.Flatten(),
+                                      nn.Dropout(dropout))
+        self.heads = MultiHead(c, classes)
+
+    def spectrum(self, x):
+        """Log amplitude spectrum (batch, channels, bins) of windows (batch, channels, n)."""
+        x = standardise(x)
+        n = x.shape[-1]
+        w = torch.hann_window(n, periodic=False, dtype=x.dtype, device=x.device)
+        a = torch.fft.rfft(x * w, dim=-1).abs() * (2.0 / w.sum())
+        keep = max(8, int(round(a.shape[-1] * self.max_fraction)))
+        return torch.log1p(100.0 * a[..., :keep])
+
+    def forward(self, x):
+        return self.heads(self.features(self.spectrum(x)))

@@ -5,3 +5,4 @@ first_stride: 16
 width: 32
 blocks: 4
 dropout: 0.2
+standardise: true        # each window to zero mean, unit RMS inside the model
