@@ -414,6 +414,23 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     return out.reshape(cycles.size, n, 3)
 
 
+def _cycle_signatures(pair, faults, cycles):
+    """Per mesh cycle, the faulty pinion and gear tooth (or -1) of each pair in contact.
+
+    Pair k of cycle c meshes pinion tooth (c - k) mod z_p with gear tooth (c - k) mod z_g;
+    healthy teeth are all alike, so cycles with equal signatures have equal stiffness.
+    """
+    cycles = np.asarray(cycles)
+    faulty = {(f.member, f.tooth) for f in faults}
+    cols = []
+    for k in range(pair.max_pairs):
+        for member, z in (("pinion", pair.pinion.teeth), ("gear", pair.gear.teeth)):
+            tooth = np.mod(cycles - k, z)
+            hit = np.array([(member, int(t)) in faulty for t in tooth], dtype=bool)
+            cols.append(np.where(hit, tooth, -1))
+    return np.stack(cols, axis=1)
+
+
 def _fault_cycles(pair, faults, period):
     """Mesh cycles of one repeat period in which a faulty tooth is in contact."""
     c = np.arange(period)
@@ -641,12 +658,17 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
         faults = faults_from_list(faults)
         P = fault_period_cycles(pair, {f.member for f in faults})
         cyc = _fault_cycles(pair, faults, P)
-        diff = _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cyc,
+        # a cycle's stiffness depends only on which faulty teeth are in contact in which pair:
+        # one table per distinct combination (a pinion and a gear fault touch ~100 cycles of
+        # their hunting period, in a handful of combinations)
+        signature = _cycle_signatures(pair, faults, cyc)
+        _, first, which = np.unique(signature, axis=0, return_index=True, return_inverse=True)
+        diff = _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cyc[first],
                                              float(k_h.max())) - k_h[None]
         affected = np.any(np.abs(diff) > 1e-12 * k_h.max(), axis=(1, 2))
+        rows = np.where(affected, len(dk_rows) + np.cumsum(affected) - 1, -1)
         row_of = np.full(P, -1, dtype=np.int64)
-        idx = cyc[affected]
-        row_of[idx] = len(dk_rows) + np.arange(idx.size)
+        row_of[cyc] = rows[np.ravel(which)]
         dk_rows.extend(diff[affected])
         period[b] = P
         row_start[b] = sum(len(r) for r in rows_all)
