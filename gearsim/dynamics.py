@@ -368,15 +368,67 @@ def _barycentric(x_nodes, w, values, x):
     return p.T
 
 
+def _fault_edge_angles(pair, faults, cycle, theta_m):
+    """Local angles (rad, in (0, theta_m)) of mesh cycle ``cycle`` where a faulty tooth's
+    contact point passes one of its fault breakpoints (crack mouth and tip, spall edges and
+    rows, the corners of a rotated spall; the stiffness has a jump or a kink there) or an edge
+    of the slice model's quadrature panels.
+
+    Pair k of the cycle holds pinion tooth (cycle - k) mod z_p at the position
+    s_0 + r_bp psi + k p_b along the line of action (``mesh_positions``).
+    """
+    from .mesh import _prepare_faults
+    from .tooth import contact_point
+
+    _, teeth, _ = _prepare_faults(pair, faults, None)
+    p_b, r_bp = pair.base_pitch, pair.pinion.base_radius
+    out = []
+    for (member, tooth), ft in teeth.items():
+        gear = getattr(pair, member)
+        z = gear.teeth
+        heights = list(ft.breakpoints())
+        for sp in ft.spalls:  # corners of a rotated rectangle
+            if isinstance(sp.shape, str) and sp.shape == "rectangular" and sp.angle != 0.0:
+                a, b = 0.5 * sp.length, 0.5 * sp.width
+                y_c = ft._spall_geo[ft.spalls.index(sp)][0]
+                for d in (a * math.cos(sp.angle) - b * abs(math.sin(sp.angle)),):
+                    heights += [y_c - d, y_c + d]
+        # the quadrature panels of the slice model (its rule changes where the contact point
+        # crosses a panel edge: a step of the order of the quadrature error, ~1e-6)
+        _, _, alpha_hi, _ = ft._panels(12)
+        r_b, a2 = gear.base_radius, gear.base_half_angle
+        heights += list(r_b * (np.cos(alpha_hi) - (a2 - alpha_hi) * np.sin(alpha_hi)))
+        roll = np.linspace(0.0, math.sqrt((gear.addendum_radius / gear.base_radius) ** 2 - 1),
+                           4001)
+        y = contact_point(gear, roll)[0]
+        r = np.interp(heights, y, roll, left=np.nan, right=np.nan)
+        target = np.asarray(heights)[np.isfinite(r)]
+        r = r[np.isfinite(r)]
+        for _ in range(3):  # Newton on the contact height, to rounding
+            dr = 1e-7
+            yr = contact_point(gear, r)[0]
+            slope = (contact_point(gear, r + dr)[0] - yr) / dr
+            r = r - (yr - target) / np.where(slope != 0, slope, 1.0)
+        pos = r * gear.base_radius if member == "pinion" else (
+            pair.line_of_action_length - r * gear.base_radius)
+        for k in range(pair.max_pairs):
+            if (cycle - k) % z != tooth:
+                continue
+            psi = (pos - pair.start_of_contact - k * p_b) / r_bp
+            out += [x for x in psi if 0.0 < x < theta_m]
+    return sorted(out)
+
+
 def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_scale):
     """:func:`_stage_stiffness` of a faulty pair through Chebyshev interpolation (N/m).
 
     Between two contact events the mesh stiffness of a mesh cycle is a smooth function of the
     angle, except where a fault's edge passes the contact (a spall's edge, a crack's mouth or
-    tip give jumps or kinks). Each piece between events is evaluated exactly at 33
-    Chebyshev-Lobatto points; where the 17- and 33-point interpolants agree at the stage
-    angles within ``INTERPOLATION_TOLERANCE * k_scale`` the 33-point one is used, elsewhere
-    (a piece with a fault edge) the stage angles are evaluated exactly. Two calls of
+    tip give jumps or kinks): the cycle is cut at both (:func:`_fault_edge_angles`). Each piece
+    is evaluated exactly at 33 (short pieces 17) Chebyshev-Lobatto points; where that
+    interpolant and the one on every other point agree at the stage angles within
+    ``INTERPOLATION_TOLERANCE * k_scale`` it is used, elsewhere (a non-smooth piece, e.g. an
+    elliptical spall's edge) the stage angles are evaluated exactly. At most two calls of
     :func:`gearsim.mesh_stiffness` per configuration.
     """
     n = nodes.size
@@ -385,22 +437,32 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     cycles = np.asarray(cycles)
     local = np.stack([nodes + eps, 0.5 * (nodes + ends), ends - eps], axis=-1).ravel()
     events = sorted({0.0, *[iv[1] for iv in pair.contact_intervals()[:-1]]})
-    edges = np.array([e for e in events if e < theta_m] + [theta_m])
-    x33, w33 = _lobatto(32)
-    x17, w17 = x33[::2], _lobatto(16)[1]
-    pieces = [(ci, lo, hi) for ci in range(cycles.size) for lo, hi in zip(edges[:-1], edges[1:])]
-    pts = [cycles[ci] * theta_m + (lo + eps) + (hi - lo - 2 * eps) * x33 for ci, lo, hi in pieces]
-    k = mesh_stiffness(pair, faults=faults, body=body,
-                       angles=np.concatenate(pts)).stiffness.reshape(len(pieces), x33.size)
+    events = [e for e in events if e < theta_m]
+    rules = {n: (_lobatto(n), _lobatto(n // 2)[1]) for n in (16, 32)}
+    pieces = []
+    for ci, c in enumerate(cycles):
+        cuts = np.unique(np.concatenate([events, _fault_edge_angles(pair, faults, int(c),
+                                                                    theta_m), [theta_m]]))
+        cuts = cuts[np.concatenate([[True], np.diff(cuts) > 4 * eps])]
+        for lo, hi in zip(cuts[:-1], cuts[1:]):
+            pieces.append((ci, lo, hi, 32 if hi - lo > 0.25 * theta_m else 16))
+    pts = [cycles[ci] * theta_m + (lo + eps) + (hi - lo - 2 * eps) * rules[npts][0][0]
+           for ci, lo, hi, npts in pieces]
+    k_all = mesh_stiffness(pair, faults=faults, body=body, angles=np.concatenate(pts)).stiffness
+    starts = np.cumsum([0] + [p.size for p in pts])
     out = np.empty((cycles.size, local.size))
     exact = []
-    for (ci, lo, hi), kv in zip(pieces, k):
+    for i, (ci, lo, hi, npts) in enumerate(pieces):
+        kv = k_all[starts[i]:starts[i + 1]]
         sel = (local >= lo) & (local < hi)
+        if not sel.any():
+            continue
+        (x_n, w_n), w_half = rules[npts]
         u = (local[sel] - (lo + eps)) / (hi - lo - 2 * eps)
-        p33 = _barycentric(x33, w33, kv[None], u)[0]
-        p17 = _barycentric(x17, w17, kv[None, ::2], u)[0]
-        if np.max(np.abs(p33 - p17), initial=0.0) <= INTERPOLATION_TOLERANCE * k_scale:
-            out[ci, sel] = p33
+        p_n = _barycentric(x_n, w_n, kv[None], u)[0]
+        p_half = _barycentric(x_n[::2], w_half, kv[None, ::2], u)[0]
+        if np.max(np.abs(p_n - p_half), initial=0.0) <= INTERPOLATION_TOLERANCE * k_scale:
+            out[ci, sel] = p_n
         else:
             exact.append((ci, sel))
     if exact:
