@@ -94,7 +94,9 @@ def compute_shard(cfg, shard: int) -> dict:
     n = cfg.n_instances
     first = shard * cfg.shard_size
     indices = list(range(first, min(first + cfg.shard_size, n)))
-    insts = [sample_instance(cfg, i, pair) for i in indices]
+    # plain objects: reading an OmegaConf node costs microseconds, and sampling reads many
+    plain = OmegaConf.to_object(cfg) if OmegaConf.is_config(cfg) else cfg
+    insts = [sample_instance(plain, i, pair) for i in indices]
     record = int(round(cfg.record_duration * cfg.sample_rate))
     out = simulate_batch(
         pair, [{"faults": it["faults"], "operating": it["operating"],

@@ -40,6 +40,7 @@ none) and are parameters of :class:`HousingModel`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Sequence
 
@@ -368,54 +369,62 @@ def _barycentric(x_nodes, w, values, x):
     return p.T
 
 
-def _fault_edge_angles(pair, faults, cycle, theta_m):
-    """Local angles (rad, in (0, theta_m)) of mesh cycle ``cycle`` where a faulty tooth's
-    contact point passes one of its fault breakpoints (crack mouth and tip, spall edges and
-    rows, the corners of a rotated spall; the stiffness has a jump or a kink there) or an edge
-    of the slice model's quadrature panels.
+@functools.lru_cache(maxsize=64)
+def _roll_height_table(gear):
+    """Involute roll angles (0 to the tip) and the centreline heights of their contact points."""
+    from .tooth import contact_point
+    roll = np.linspace(0.0, math.sqrt((gear.addendum_radius / gear.base_radius) ** 2 - 1), 4001)
+    return roll, contact_point(gear, roll)[0]
 
-    Pair k of the cycle holds pinion tooth (cycle - k) mod z_p at the position
-    s_0 + r_bp psi + k p_b along the line of action (``mesh_positions``).
-    """
+
+def _fault_edge_positions(pair, faults):
+    """Per faulty tooth, the contact positions along the line of action (m) where its contact
+    point passes one of its fault breakpoints (crack mouth and tip, spall edges and rows, the
+    corners of a rotated spall; the stiffness has a jump or a kink there) or an edge of the
+    slice model's quadrature panels (its rule changes there: a step of the order of the
+    quadrature error, ~1e-6)."""
     from .mesh import _prepare_faults
     from .tooth import contact_point
 
     _, teeth, _ = _prepare_faults(pair, faults, None)
-    p_b, r_bp = pair.base_pitch, pair.pinion.base_radius
-    out = []
+    out = {}
     for (member, tooth), ft in teeth.items():
         gear = getattr(pair, member)
-        z = gear.teeth
         heights = list(ft.breakpoints())
-        for sp in ft.spalls:  # corners of a rotated rectangle
+        for sp, (y_c, _) in zip(ft.spalls, ft._spall_geo):  # corners of a rotated rectangle
             if isinstance(sp.shape, str) and sp.shape == "rectangular" and sp.angle != 0.0:
-                a, b = 0.5 * sp.length, 0.5 * sp.width
-                y_c = ft._spall_geo[ft.spalls.index(sp)][0]
-                for d in (a * math.cos(sp.angle) - b * abs(math.sin(sp.angle)),):
-                    heights += [y_c - d, y_c + d]
-        # the quadrature panels of the slice model (its rule changes where the contact point
-        # crosses a panel edge: a step of the order of the quadrature error, ~1e-6)
+                d = 0.5 * sp.length * math.cos(sp.angle) - 0.5 * sp.width * abs(math.sin(sp.angle))
+                heights += [y_c - d, y_c + d]
         _, _, alpha_hi, _ = ft._panels(12)
         r_b, a2 = gear.base_radius, gear.base_half_angle
         heights += list(r_b * (np.cos(alpha_hi) - (a2 - alpha_hi) * np.sin(alpha_hi)))
-        roll = np.linspace(0.0, math.sqrt((gear.addendum_radius / gear.base_radius) ** 2 - 1),
-                           4001)
-        y = contact_point(gear, roll)[0]
+        roll, y = _roll_height_table(gear)
         r = np.interp(heights, y, roll, left=np.nan, right=np.nan)
         target = np.asarray(heights)[np.isfinite(r)]
         r = r[np.isfinite(r)]
         for _ in range(3):  # Newton on the contact height, to rounding
-            dr = 1e-7
             yr = contact_point(gear, r)[0]
-            slope = (contact_point(gear, r + dr)[0] - yr) / dr
+            slope = (contact_point(gear, r + 1e-7)[0] - yr) / 1e-7
             r = r - (yr - target) / np.where(slope != 0, slope, 1.0)
-        pos = r * gear.base_radius if member == "pinion" else (
-            pair.line_of_action_length - r * gear.base_radius)
+        out[(member, tooth)] = (r * gear.base_radius if member == "pinion"
+                                else pair.line_of_action_length - r * gear.base_radius)
+    return out
+
+
+def _fault_edge_angles(pair, edge_positions, cycle, theta_m):
+    """Local angles (rad, in (0, theta_m)) of mesh cycle ``cycle`` at which a faulty tooth's
+    contact point is at one of its ``edge_positions`` (:func:`_fault_edge_positions`).
+
+    Pair k of the cycle holds pinion tooth (cycle - k) mod z_p and gear tooth
+    (cycle - k) mod z_g at the position s_0 + r_bp psi + k p_b (``mesh_positions``).
+    """
+    out = []
+    for (member, tooth), pos in edge_positions.items():
+        z = getattr(pair, member).teeth
         for k in range(pair.max_pairs):
-            if (cycle - k) % z != tooth:
-                continue
-            psi = (pos - pair.start_of_contact - k * p_b) / r_bp
-            out += [x for x in psi if 0.0 < x < theta_m]
+            if (cycle - k) % z == tooth:
+                psi = (pos - pair.start_of_contact - k * pair.base_pitch) / pair.pinion.base_radius
+                out += [x for x in psi if 0.0 < x < theta_m]
     return sorted(out)
 
 
@@ -440,8 +449,9 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     events = [e for e in events if e < theta_m]
     rules = {n: (_lobatto(n), _lobatto(n // 2)[1]) for n in (16, 32)}
     pieces = []
+    edge_positions = _fault_edge_positions(pair, faults)
     for ci, c in enumerate(cycles):
-        cuts = np.unique(np.concatenate([events, _fault_edge_angles(pair, faults, int(c),
+        cuts = np.unique(np.concatenate([events, _fault_edge_angles(pair, edge_positions, int(c),
                                                                     theta_m), [theta_m]]))
         cuts = cuts[np.concatenate([[True], np.diff(cuts) > 4 * eps])]
         for lo, hi in zip(cuts[:-1], cuts[1:]):
