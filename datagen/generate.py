@@ -88,6 +88,24 @@ def generate_shard(cfg, shard: int, parts: Path) -> Path:
     return write_shard(cfg, shard, compute_shard(cfg, shard), parts)
 
 
+class _Plain(dict):
+    """A mapping whose keys also read as attributes (a resolved config, without OmegaConf)."""
+
+    def __getattr__(self, name):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return _Plain({k: _plain(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value
+
+
 def compute_shard(cfg, shard: int) -> dict:
     """Arrays of shard ``shard``: ``signals``, ``labels/*``, ``instances/*`` (pure: no I/O)."""
     pair = build_pair(cfg)
@@ -95,7 +113,7 @@ def compute_shard(cfg, shard: int) -> dict:
     first = shard * cfg.shard_size
     indices = list(range(first, min(first + cfg.shard_size, n)))
     # plain objects: reading an OmegaConf node costs microseconds, and sampling reads many
-    plain = OmegaConf.to_object(cfg) if OmegaConf.is_config(cfg) else cfg
+    plain = _plain(OmegaConf.to_container(cfg, resolve=True)) if OmegaConf.is_config(cfg) else cfg
     insts = [sample_instance(plain, i, pair) for i in indices]
     record = int(round(cfg.record_duration * cfg.sample_rate))
     out = simulate_batch(
