@@ -434,7 +434,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     Between two contact events the mesh stiffness of a mesh cycle is a smooth function of the
     angle, except where a fault's edge passes the contact (a spall's edge, a crack's mouth or
     tip give jumps or kinks): the cycle is cut at both (:func:`_fault_edge_angles`). Each piece
-    is evaluated exactly at 33 (short pieces 17) Chebyshev-Lobatto points; where that
+    is evaluated exactly at 33 (shorter pieces 17 or 9) Chebyshev-Lobatto points; where that
     interpolant and the one on every other point agree at the stage angles within
     ``INTERPOLATION_TOLERANCE * k_scale`` it is used, elsewhere (a non-smooth piece, e.g. an
     elliptical spall's edge) the stage angles are evaluated exactly. At most two calls of
@@ -447,7 +447,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     local = np.stack([nodes + eps, 0.5 * (nodes + ends), ends - eps], axis=-1).ravel()
     events = sorted({0.0, *[iv[1] for iv in pair.contact_intervals()[:-1]]})
     events = [e for e in events if e < theta_m]
-    rules = {n: (_lobatto(n), _lobatto(n // 2)[1]) for n in (16, 32)}
+    rules = {n: (_lobatto(n), _lobatto(n // 2)[1]) for n in (8, 16, 32)}
     pieces = []
     edge_positions = _fault_edge_positions(pair, faults)
     for ci, c in enumerate(cycles):
@@ -455,7 +455,8 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
                                                                     theta_m), [theta_m]]))
         cuts = cuts[np.concatenate([[True], np.diff(cuts) > 4 * eps])]
         for lo, hi in zip(cuts[:-1], cuts[1:]):
-            pieces.append((ci, lo, hi, 32 if hi - lo > 0.25 * theta_m else 16))
+            length = (hi - lo) / theta_m
+            pieces.append((ci, lo, hi, 32 if length > 0.25 else 16 if length > 0.08 else 8))
     pts = [cycles[ci] * theta_m + (lo + eps) + (hi - lo - 2 * eps) * rules[npts][0][0]
            for ci, lo, hi, npts in pieces]
     k_all = mesh_stiffness(pair, faults=faults, body=body, angles=np.concatenate(pts)).stiffness
