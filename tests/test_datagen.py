@@ -9,14 +9,14 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigKeyError
 
-from datagen.config import register
 from datagen.generate import run
 from datagen.schema import DatasetError, check_dataset
 from gearsim import ParameterError
+
+from _datasets import compose_datagen
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["n_instances=6", "shard_size=2", "windows_per_instance=2", "window_samples=1024",
@@ -24,10 +24,7 @@ SMALL = ["n_instances=6", "shard_size=2", "windows_per_instance=2", "window_samp
 
 
 def make_cfg(tmp_path, *overrides, name="d.h5"):
-    register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose(config_name="datagen",
-                       overrides=[f"out={tmp_path / name}", *SMALL, *overrides])
+    return compose_datagen(tmp_path / name, *SMALL, *overrides)
 
 
 def read(path):

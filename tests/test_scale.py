@@ -7,14 +7,14 @@ import sys
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
-from datagen.config import register
 from datagen.generate import config_hash, generate_shard, run
 from gearsim import ParameterError
+
+from _datasets import compose_datagen, read_dataset, tiny_training_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["n_instances=8", "shard_size=1", "windows_per_instance=2", "window_samples=1024",
@@ -22,20 +22,11 @@ SMALL = ["n_instances=8", "shard_size=1", "windows_per_instance=2", "window_samp
 
 
 def make_cfg(tmp_path, *overrides, name="d.h5"):
-    register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose(config_name="datagen",
-                       overrides=[f"out={tmp_path / name}", *SMALL, *overrides])
-
-
-def read(path):
-    with h5py.File(path, "r") as f:
-        return {"signals": f["signals"][()], **{k: f[f"labels/{k}"][()] for k in f["labels"]},
-                **{f"instances/{k}": f[f"instances/{k}"][()] for k in f["instances"]}}
+    return compose_datagen(tmp_path / name, *SMALL, *overrides)
 
 
 def assert_same_data(a_path, b_path):
-    a, b = read(a_path), read(b_path)
+    a, b = read_dataset(a_path), read_dataset(b_path)
     assert a.keys() == b.keys()
     for key in a:
         assert np.array_equal(a[key], b[key]), key
@@ -139,16 +130,8 @@ def test_dask_key_typo_is_refused(tmp_path):
 # ------------------------------------------------------------------------------------- DDP
 @pytest.fixture(scope="module")
 def train_data(tmp_path_factory):
-    """The tiny dataset of tests/test_train.py: 22 train, 2 val, 8 test windows."""
-    tmp = tmp_path_factory.mktemp("train_data")
-    register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="datagen", overrides=[
-            f"out={tmp / 'd.h5'}", "n_instances=16", "shard_size=4", "windows_per_instance=2",
-            "window_samples=1024", "record_duration=0.1", "transient=0.02", "progress=false",
-            "domain=clean", "split_fractions=[0.5,0.25,0.25]"])
-    run(cfg)
-    return tmp / "d.h5"
+    """The tiny dataset of tests/test_train.py."""
+    return tiny_training_dataset(tmp_path_factory.mktemp("train_data"))
 
 
 DDP_ARGS = ["trainer.max_epochs=1", "data.batch_size=8", "baseline=false", "model.dropout=0",

@@ -6,25 +6,17 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from datagen.config import register
-from datagen.generate import run as generate
 from gearsim import ParameterError
 from train.engine import evaluate, load_checkpoint, run
+
+from _datasets import tiny_training_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("data")
-    register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="datagen", overrides=[
-            f"out={tmp / 'd.h5'}", "n_instances=16", "shard_size=4", "windows_per_instance=2",
-            "window_samples=1024", "record_duration=0.1", "transient=0.02", "progress=false",
-            "domain=clean", "split_fractions=[0.5,0.25,0.25]"])
-    generate(cfg)
-    return tmp / "d.h5"
+    return tiny_training_dataset(tmp_path_factory.mktemp("data"))
 
 
 def train_cfg(dataset, out, *overrides):
