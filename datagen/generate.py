@@ -88,6 +88,13 @@ def generate_shard(cfg, shard: int, parts: Path) -> Path:
     return write_shard(cfg, shard, compute_shard(cfg, shard), parts)
 
 
+def _fsync_replace(tmp: Path, final: Path) -> None:
+    """Flush ``tmp`` to disk, then give it its final name (atomic on one filesystem)."""
+    with open(tmp, "rb+") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, final)
+
+
 class _Plain(dict):
     """A mapping whose keys also read as attributes (a resolved config, without OmegaConf)."""
 
@@ -171,9 +178,7 @@ def write_shard(cfg, shard: int, data: dict, parts: Path) -> Path:
                              dtype=h5py.string_dtype())
             f.attrs["config_hash"] = config_hash(cfg)
             f.attrs["shard"] = shard
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, final)
+        _fsync_replace(tmp, final)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -277,9 +282,7 @@ def _assemble(cfg, parts: Path, n_shards: int, out: Path):
             f.attrs["channel_names"] = list(cfg.channels)
             f.attrs["channel_units"] = [UNITS[c] for c in cfg.channels]
             f.attrs["domain"] = str(cfg.domain.name)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, out)
+        _fsync_replace(tmp, out)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
