@@ -54,6 +54,20 @@ def main(batch=256, duration=0.5):
     print(f"same batch without faults (no per-configuration stiffness tables): {rate_h:.1f} "
           "simulated s per wall s per core")
 
+    # the dataset generator's rig domain: speed and load fluctuation, shaft-order errors
+    par = gearsim.DynamicParameters(transmission_error_terms=(
+        (1.0, 3e-6, 0.1), (26 / 31, 2e-6, 0.4), (3.0, 1e-6, 0.0), (7.0, 1e-6, 1.0),
+        (11.0, 1e-6, 2.0)))
+    rig = [{**c, "parameters": par, "operating": gearsim.Operating(
+        speed_rpm=1000.0, load_torque=c["operating"].load_torque,
+        speed_fluctuation=((1.0, 0.003, 0.1), (0.1, 0.005, 0.3)),
+        load_fluctuation=((1.0, 0.03, 0.2),))} for c in configs]
+    t0 = time.perf_counter()
+    simulate_batch(pair, rig, duration=duration)
+    rate_r = batch * duration / (time.perf_counter() - t0)
+    print(f"same batch, rig-like (speed and load fluctuation, 5 shaft-order transmission-error "
+          f"terms): {rate_r:.1f} simulated s per wall s per core")
+
     # accuracy on one faulty configuration, the same model, at the kernel's internal rate
     cfg = {"faults": [gearsim.Crack("pinion", 0, depth=1.5e-3)]}
     kw = dict(duration=0.01, transient=0.01, sample_rate=80_000.0)
@@ -75,6 +89,7 @@ def main(batch=256, duration=0.5):
     print(f"speed ratio kernel / solve_ivp: {ratio:.0f} (target >= 300)")
     print(json.dumps({"sim_seconds_per_second_per_core": round(rate, 2),
                       "healthy_sim_seconds_per_second_per_core": round(rate_h, 2),
+                      "rig_like_sim_seconds_per_second_per_core": round(rate_r, 2),
                       "solve_ivp_sim_seconds_per_second": round(ivp_rate, 5),
                       "ratio": round(ratio, 1), "error": error, "solve_ivp_error": ivp_error,
                       "batch": batch}))
