@@ -1,0 +1,1 @@
+"""Open finite-element cross-check of the stiffness model (issue 7; optional extra ``[fem]``)."""
