@@ -1,4 +1,4 @@
-"""Command line: ``python -m gearsim tvms ...`` (and ``validate``).
+"""Command line: ``python -m gearsim tvms ...`` (and ``simulate``, ``validate``, ``fem-check``).
 
 Units at this edge are SI like the library, with one convenience: a ``--set`` value may carry the
 suffix ``deg`` for angles (``--set both.pressure_angle=25deg``).
@@ -177,6 +177,80 @@ def _cmd_validate(args) -> int:
     return 0
 
 
+def _cmd_fem_check(args) -> int:
+    """FEM cross-check of the tooth + body compliance (issue 7; needs the [fem] extra)."""
+    import time
+
+    if args.report:
+        from .fem.report import write_fem_report
+        path = write_fem_report(args.report, figures=args.figures)
+        print(f"wrote {path}")
+        if not (args.preset and (args.summary or args.plot)):
+            return 0
+    if not args.preset:
+        raise ParameterError("--preset is required (unless --report is given)")
+    from .fem.check import MEMBERS, crack_summary, sweep_summary, tooth_sweep
+    from .fem.report import members_of, plot_cracks, plot_sweeps
+    from .faults import Crack
+
+    pair = preset(args.preset)
+    faults = load_faults(args.faults) if args.faults else ()
+    cracks = []
+    for i, f in enumerate(faults):
+        if not isinstance(f, Crack):
+            raise ParameterError(f"faults[{i}]: the 2D FEM cross-check models cracks only, got a "
+                                 f"{type(f).__name__.lower()}")
+        if f.varies_across_face:
+            raise ParameterError(f"faults[{i}]: the 2D FEM cross-check needs a crack uniform "
+                                 "across the face (no length, front or depths)")
+        cracks.append(f)
+    members = members_of(pair) if args.member == "both" else (args.member,)
+    opts = dict(points=args.points, plane=args.plane, teeth=args.teeth, sides=args.sides,
+                measure=args.measure)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sweeps = []
+        for m in members:
+            h = args.mesh_size if args.mesh_size is not None else getattr(pair, m).module / 20
+            sweeps.append(tooth_sweep(pair, m, mesh_size=h, **opts))
+        summary = {"preset": args.preset, "members": list(members), **sweep_summary(sweeps)}
+        crack_entries, cracked = [], []
+        for i, c in enumerate(cracks):
+            healthy = next((s for s in sweeps if s.member == c.member), None)
+            h = args.mesh_size if args.mesh_size is not None else getattr(
+                pair, c.member).module / 20
+            if healthy is None:
+                healthy = tooth_sweep(pair, c.member, mesh_size=h, **opts)
+            try:
+                sc = tooth_sweep(pair, c.member, mesh_size=h, crack=c, **opts)
+            except ParameterError as exc:
+                raise ParameterError(f"faults[{i}] (crack on {c.member}): {exc}") from None
+            cracked.append((healthy, sc))
+            crack_entries.append({"fault": i, **crack_summary(sc, healthy)})
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    if crack_entries:
+        summary["cracks"] = crack_entries
+    summary["plane"] = args.plane
+    summary["measure"] = args.measure
+    summary["mesh"] = {s.member: s.mesh for s in sweeps}
+    summary["points"] = args.points
+    summary["time_s"] = time.perf_counter() - t0
+    if args.plot:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        plt.close(plot_sweeps(sweeps, args.plot, title=f"{args.preset}: FEM vs analytical"))
+        for i, (healthy, sc) in enumerate(cracked):
+            stem, dot, ext = args.plot.rpartition(".")
+            path = f"{stem}_crack{i}.{ext}" if dot else f"{args.plot}_crack{i}"
+            plt.close(plot_cracks(healthy, [sc], path, title=f"{args.preset}: crack {i}"))
+    if args.summary or not args.plot:
+        print(json.dumps(summary))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m gearsim",
                                      description="Spur gear mesh stiffness and vibration.")
@@ -212,6 +286,28 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--plot", help="write time signal and spectrum to this image")
     d.add_argument("--save", help="write all signals to this .npz file")
     d.set_defaults(func=_cmd_simulate)
+    f = sub.add_parser("fem-check", help="FEM cross-check of tooth + body compliance "
+                                         "(needs the [fem] extra)")
+    f.add_argument("--preset", choices=sorted(PRESETS), default=None)
+    f.add_argument("--faults", metavar="FILE.yaml",
+                   help="YAML list of cracks (uniform across the face) to cut into the mesh")
+    f.add_argument("--member", default="both", choices=("both", "pinion", "gear"))
+    f.add_argument("--points", type=int, default=20, help="contact positions of the sweep")
+    f.add_argument("--mesh-size", type=float, default=None,
+                   help="element size at the loaded teeth (m), default module/20")
+    f.add_argument("--plane", default="stress", choices=("stress", "strain"))
+    f.add_argument("--measure", default="section", choices=("section", "pc"),
+                   help="where the deflection is read (see gearsim.fem.check)")
+    f.add_argument("--teeth", type=int, default=None,
+                   help="teeth in the model: odd >= 3 for a sector, default the whole gear")
+    f.add_argument("--sides", default="fixed", choices=("fixed", "free"),
+                   help="support of a sector's radial cuts")
+    f.add_argument("--summary", action="store_true", help="print a JSON summary")
+    f.add_argument("--plot", help="write the comparison plot to this image file")
+    f.add_argument("--report", metavar="FILE.md",
+                   help="run all studies (both presets, a cracked tooth) and write a report")
+    f.add_argument("--figures", default="docs/figures", help="figure folder of --report")
+    f.set_defaults(func=_cmd_fem_check)
     v = sub.add_parser("validate", help="regenerate docs/validation.md and its figures")
     v.add_argument("--out", default="docs/validation.md")
     v.add_argument("--figures", default="docs/figures")

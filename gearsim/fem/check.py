@@ -9,24 +9,29 @@ side.
 What is measured, and how the contact singularity is handled
 ------------------------------------------------------------
 A force on the flank of a 2D body produces a logarithmically singular displacement under it: the
-"deflection at the load point" of a continuum has no finite value. We follow the split of Weber
-(1949, *Formänderung und Profilrücknahme bei gerad- und schrägverzahnten Rädern*), also used by
-Cornell (1981, J. Mech. Des. 103, 447-459): the *tooth deflection* is the displacement along the
-line of action of the point P_c where the line of action crosses the tooth centreline, and the
-local contact flattening between the flank and P_c belongs to the contact (Hertz) term, which the
-analytical model counts separately (:mod:`gearsim.hertz`) and which is not compared here.
+"deflection at the load point" of a continuum has no finite value. The energy method's deflection
+is that of the contact point moving with the *plane section* through it (the beam kinematics of
+:mod:`gearsim.tooth`). The FEM counterpart (``measure="section"``, the default) is read on the
+section through the contact point, away from the load: the displacement along the line of action
+of the centreline point P_y at the contact height, plus the section's rotation theta times the
+lever of the contact point, -theta h_c sin(alpha_1), theta taken from the axial displacements at
+X = +-h_c/2 on that section (half way to the flank). The local flattening under the load, between
+the flank and the centreline, belongs to the contact term (Hertz), which the analytical model
+counts apart and which is not compared here: this is the split of Weber (1949, *Formänderung und
+Profilrücknahme bei gerad- und schrägverzahnten Rädern*), used by Cornell (1981, J. Mech. Des. 103,
+447-459), who read the tooth deflection on the centreline.
 
-* For a rigid motion of a tooth section every point of the line of action moves by the same amount
-  along it, so the displacement of P_c along the line of action is the beam-model deflection of the
-  contact point (to within the bending of the short stretch of centreline between the contact
-  height and P_c, where the bending moment of the contact force is zero).
+``measure="pc"`` reads instead the point P_c where the line of action crosses the centreline
+(Weber's point); it misses the shear deformation between P_c and the contact height, 2-4 % lower
+than the section measure. Both are computed (``fem`` and ``fem_alt``).
+
 * The load is a Hertzian (semi-elliptic) pressure of half width b = sqrt(4 F' R / (pi E*))
   (Johnson 1985, *Contact Mechanics*, §4.2: line contact of two cylinders, F' the load per unit
   face width, R the relative radius of curvature of the two involutes at the contact, E* the contact
   modulus), for the whole operating load of :data:`gearsim.presets.OPERATING_POINTS` on one tooth.
   b is of the order of 10-30 µm, below the element size: the patch is sampled at Gauss-Chebyshev
-  points. The same sweep with a point force is solved too (``fem_point_load``): the difference at
-  P_c, 1-3 mm from the load, shows that the result does not depend on the patch.
+  points. The same sweep with a point force is solved too (``fem_point_load``): the difference on
+  the section, h_c/2 or more from the load, shows that the result does not depend on the patch.
 * The neighbouring teeth carry no load: their deflection (the structural coupling) is read at
   their own contact points on the flank, along their line of action, where the line of action of
   the pair in double contact meets them: roll angles roll ± 2 pi / z (contact positions one base
@@ -63,6 +68,7 @@ __all__ = ["ToothSweep", "tooth_sweep", "hertz_half_width", "sweep_summary", "ME
            "DEFAULT_POINTS", "DEFAULT_TORQUE"]
 
 MEMBERS = ("pinion", "gear")
+MEASURES = ("section", "pc")
 DEFAULT_POINTS = 20
 DEFAULT_TORQUE = 30.0
 """Pinion torque (N·m) for the Hertzian patch when the pair has no operating point (Section 6)."""
@@ -98,9 +104,17 @@ class ToothSweep:
     roll, load_angle : ndarray
         Involute roll angle and load angle alpha_1 of the contact on this gear (rad).
     fem : ndarray
-        FEM tooth + body compliance of the loaded tooth (Hertzian patch load), m/N.
+        FEM tooth + body compliance of the loaded tooth (Hertzian patch load), m/N, by
+        ``measure`` ("section" or "pc", see the module docstring); ``fem_alt`` by the other.
     fem_point_load : ndarray
         The same with a point force (sensitivity to the load patch).
+    fem_tooth_alone : ndarray or None
+        FEM compliance of the tooth alone clamped on its root chord (``tooth_alone=True``).
+    crack_crossing : ndarray of bool or None
+        With a crack: where the crack cuts the line from the contact point to the measuring
+        points (the section through the contact, or P_c). There the measure lies beyond the cut and
+        does not follow the loaded flank; these points are left out of the crack statistics
+        (:meth:`valid`).
     half_width : ndarray
         Hertzian half width b of the patch (m).
     tooth : dict
@@ -131,6 +145,10 @@ class ToothSweep:
     plane: str
     crack: Crack | None = None
     timings: dict = field(default_factory=dict)
+    fem_tooth_alone: np.ndarray | None = None
+    fem_alt: np.ndarray | None = None
+    measure: str = "section"
+    crack_crossing: np.ndarray | None = None
 
     @property
     def gear(self):
@@ -141,6 +159,13 @@ class ToothSweep:
         """Analytical tooth (bending + shear + axial [+ torsion]) + body compliance (m/N)."""
         check_choice("body", body, ("classic", "improved"))
         return sum(self.tooth.values()) + self.body[body]
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Sweep points whose FEM measure is meaningful (all, unless a crack crosses the LOA)."""
+        if self.crack_crossing is None:
+            return np.ones(self.fem.shape, dtype=bool)
+        return ~self.crack_crossing
 
     def rel_diff(self, body: str) -> np.ndarray:
         """(analytical - FEM) / FEM over the sweep."""
@@ -172,10 +197,34 @@ def _flank_frame(gear, roll):
     return contact, d, p_c
 
 
+def _solve_cases(gear_mesh, plane, sides, loads, probes, timings):
+    """Assemble, factorise, solve the load cases; return probe readings (probes, cases), model."""
+    gear = gear_mesh.gear
+    fixed = gear_mesh.bore_nodes
+    if sides == "fixed" and not gear_mesh.whole_gear:
+        fixed = np.concatenate([fixed, gear_mesh.side_nodes])
+    t0 = time.perf_counter()
+    model = PlaneElasticModel(gear_mesh.points, gear_mesh.triangles,
+                              youngs_modulus=gear.youngs_modulus, poisson_ratio=gear.poisson_ratio,
+                              thickness=gear.face_width, plane=plane, fixed_nodes=fixed)
+    timings["assemble_factor_s"] = timings.get("assemble_factor_s", 0.0) + (
+        time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    try:
+        F = model.point_loads(*loads)
+        probe = model.probe(*probes)
+    except ValueError as exc:  # a point outside the mesh: a geometry/mesh inconsistency
+        raise RuntimeError(f"FEM load or probe point outside the mesh: {exc}") from None
+    defl = probe @ model.solve(F)
+    timings["solve_s"] = timings.get("solve_s", 0.0) + time.perf_counter() - t0
+    return defl, model
+
+
 def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT_POINTS,
                 mesh_size: float | None = None, teeth: int | None = None, sides: str = "fixed",
                 plane: str = "stress", crack: Crack | None = None, torque: float | None = None,
-                far_size: float | None = None, gear_mesh: GearMesh | None = None) -> ToothSweep:
+                far_size: float | None = None, gear_mesh: GearMesh | None = None,
+                tooth_alone: bool = False, measure: str = "section") -> ToothSweep:
     """Sweep the contact over the path of contact on ``member`` and compare FEM and analytical.
 
     Parameters
@@ -197,9 +246,14 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
     gear_mesh : GearMesh, optional
         A mesh made beforehand (then ``mesh_size``, ``teeth``, ``sides``, ``crack`` are taken
         from it).
+    tooth_alone : bool
+        Also solve the tooth alone clamped on its root chord (``fem_tooth_alone``): the FEM
+        counterpart of the energy method's cantilever, so that the difference of the two FEM
+        models is the FEM body term.
     """
     check_choice("member", member, MEMBERS)
     check_choice("plane", plane, PLANE_STATES)
+    check_choice("measure", measure, MEASURES)
     points = check_integer("points", points, minimum=2)
     if points > 200:
         raise ParameterError(f"points must be <= 200 (load cases of one sweep), got {points}")
@@ -216,14 +270,6 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
         raise ParameterError(f"gear_mesh was made for another gear than the {member}")
     crack = gear_mesh.crack
     timings["mesh_s"] = time.perf_counter() - t0
-    fixed = gear_mesh.bore_nodes
-    if sides == "fixed" and not gear_mesh.whole_gear:
-        fixed = np.concatenate([fixed, gear_mesh.side_nodes])
-    t0 = time.perf_counter()
-    model = PlaneElasticModel(gear_mesh.points, gear_mesh.triangles,
-                              youngs_modulus=gear.youngs_modulus, poisson_ratio=gear.poisson_ratio,
-                              thickness=gear.face_width, plane=plane, fixed_nodes=fixed)
-    timings["assemble_factor_s"] = time.perf_counter() - t0
 
     # the ends are moved inwards by two patch half widths so that the patch stays on the flank
     force = torque / pair.pinion.base_radius
@@ -249,14 +295,12 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
     patch = (contact[:, :, None] + tangent[:, :, None] * (b[None, :, None] * xi)
              + d[:, :, None] * inward[None, :, None])  # (2, n, q)
     n = roll.size
-    load_pts = np.concatenate([patch.reshape(2, -1), contact + d * inward], axis=1)
-    load_dir = np.concatenate([np.repeat(d, PATCH_SAMPLES, axis=1), d], axis=1)
-    weights = np.zeros((2 * n, load_pts.shape[1]))
+    loads = (np.concatenate([patch.reshape(2, -1), contact + d * inward], axis=1),
+             np.concatenate([np.repeat(d, PATCH_SAMPLES, axis=1), d], axis=1),
+             np.zeros((2 * n, n * (PATCH_SAMPLES + 1))))
     for i in range(n):
-        weights[i, i * PATCH_SAMPLES:(i + 1) * PATCH_SAMPLES] = wq
-        weights[n + i, n * PATCH_SAMPLES + i] = 1.0
-    t0 = time.perf_counter()
-    F = model.point_loads(load_pts, load_dir, weights)
+        loads[2][i, i * PATCH_SAMPLES:(i + 1) * PATCH_SAMPLES] = wq
+        loads[2][n + i, n * PATCH_SAMPLES + i] = 1.0
 
     # probes: P_c of tooth 0; contact points of teeth +1 and -1 on the same line of action
     tau = gear.tooth_angle
@@ -273,19 +317,38 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
         probe_pts.append(tooth_to_global(gear, side, pts[0], pts[1]))
         probe_dir.append(tooth_to_global(gear, side, d_nb[0], d_nb[1]))
         nb_roll[side], nb_valid[side] = r, valid
-    probe_pts = np.concatenate(probe_pts, axis=1)
-    probe_dir = np.concatenate(probe_dir, axis=1)
-    try:
-        probe = model.probe(probe_pts, probe_dir)
-    except ValueError as exc:  # a point outside the mesh: a geometry/mesh inconsistency
-        raise RuntimeError(f"FEM probe point outside the mesh: {exc}") from None
-    u = model.solve(F)
-    defl = probe @ u  # (3n probes, 2n cases)
-    timings["solve_s"] = time.perf_counter() - t0
-    fem = np.diag(defl[:n, :n]).copy()
-    fem_point = np.diag(defl[:n, n:]).copy()
-    neighbour = {1: np.where(nb_valid[1], np.diag(defl[n:2 * n, :n]), np.nan),
-                 -1: np.where(nb_valid[-1], np.diag(defl[2 * n:, :n]), np.nan)}
+    if gear_mesh.tooth_only:
+        probe_pts, probe_dir = probe_pts[:1], probe_dir[:1]
+    # the section through the contact point: centreline point and two points at +-h_c/2 (u_Y)
+    y_c, h_c = contact[1], contact[0]
+    up = np.stack([np.zeros(n), np.ones(n)])
+    probe_pts += [np.stack([np.zeros(n), y_c]), np.stack([0.5 * h_c, y_c]),
+                  np.stack([-0.5 * h_c, y_c])]
+    probe_dir += [d, up, up]
+    defl, model = _solve_cases(gear_mesh, plane, sides, loads,
+                               (np.concatenate(probe_pts, axis=1),
+                                np.concatenate(probe_dir, axis=1)), timings)
+    blocks = defl.shape[0] // n
+
+    def readings(case0):
+        """P_c and section measures for the load cases case0 ... case0 + n - 1."""
+        diag = [np.diag(defl[i * n:(i + 1) * n, case0:case0 + n]) for i in range(blocks)]
+        # rigid motion of the section at the contact height, carried to the contact point:
+        # u_c = u(P_y) + theta z x (h_c, 0), theta (anticlockwise) from u_Y(X) = u_Y(0) + theta X
+        # read at X = +-h_c/2
+        theta = (diag[-2] - diag[-1]) / h_c
+        return diag, {"pc": diag[0], "section": diag[-3] - theta * h_c * np.sin(a1)}
+
+    diag, patch_reading = readings(0)
+    _, point_reading = readings(n)
+    other = "pc" if measure == "section" else "section"
+    fem, fem_alt = patch_reading[measure].copy(), patch_reading[other].copy()
+    fem_point = point_reading[measure].copy()
+    if gear_mesh.tooth_only:
+        neighbour = {1: np.full(n, np.nan), -1: np.full(n, np.nan)}
+    else:
+        neighbour = {1: np.where(nb_valid[1], diag[1], np.nan),
+                     -1: np.where(nb_valid[-1], diag[2], np.nan)}
 
     # analytical side
     sap = pair.start_of_active_profile(member)
@@ -309,6 +372,21 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
         f = float(ft.body_root_factor()[0])
         body = {"classic": body_compliance(gear, roll, root_factor=f),
                 "improved": bcm.self_compliance(roll, root_factor=f)}
+    crossing = None
+    if crack is not None:
+        from .sector import _crack_mouth_xy, _crack_tip
+        # the crack must not cut the line from the contact point to the measuring points
+        far = p_c if measure == "pc" else np.stack([-0.5 * contact[0], contact[1]])
+        crossing = _segments_cross(contact, far, np.array(_crack_mouth_xy(gear, crack)),
+                                   np.array(_crack_tip(gear, crack)))
+    alone = None
+    if tooth_alone and not gear_mesh.tooth_only:
+        sub = tooth_sweep(pair, member, points=points, mesh_size=h, teeth=1, plane=plane,
+                          crack=crack, torque=torque, far_size=gear_mesh.far_size,
+                          measure=measure)
+        alone = sub.fem
+        for key, value in sub.timings.items():
+            timings[f"tooth_alone_{key}"] = value
     mesh_info = {"elements": model.elements, "dofs": model.dofs, "mesh_size_m": h,
                  "far_size_m": gear_mesh.far_size, "teeth": gear_mesh.teeth,
                  "sides": "none (whole gear)" if gear_mesh.whole_gear else sides}
@@ -316,7 +394,19 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
                       fem=fem, fem_point_load=fem_point, half_width=b, tooth=tooth, body=body,
                       neighbour_fem=neighbour, coupling_improved=coupling,
                       neighbour_active=active, mesh=mesh_info, plane=plane, crack=crack,
-                      timings=timings)
+                      timings=timings, fem_tooth_alone=alone, crack_crossing=crossing,
+                      fem_alt=fem_alt, measure=measure)
+
+
+def _segments_cross(a, b, c, d):
+    """Whether segments a_i-b_i (2, n) cross the segment c-d (2,)."""
+    def orient(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    c = c[:, None]
+    d = d[:, None]
+    o1, o2 = orient(a, b, c), orient(a, b, d)
+    o3, o4 = orient(c, d, a), orient(c, d, b)
+    return (o1 * o2 < 0) & (o3 * o4 < 0)
 
 
 def _stats(rel):
@@ -352,6 +442,35 @@ def sweep_summary(sweeps) -> dict:
                        "improved_mean_m_per_n": float(np.mean(model)) if model.size else None,
                        "fem_ratio_to_own_mean": float(np.mean(fem) / np.mean(own))
                        if fem.size else None}
+    alt = np.concatenate([s.analytical("classic") / s.fem_alt - 1.0 for s in sweeps])
+    alt_i = np.concatenate([s.analytical("improved") / s.fem_alt - 1.0 for s in sweeps])
+    out["other_measure"] = {"measure": "pc" if sweeps[0].measure == "section" else "section",
+                            "classic": _stats(alt), "improved": _stats(alt_i)}
     out["point_load_vs_patch_max_rel"] = float(max(np.max(np.abs(s.fem_point_load / s.fem - 1))
                                                    for s in sweeps))
+    return out
+
+
+def crack_summary(cracked: ToothSweep, healthy: ToothSweep) -> dict:
+    """Cracked against healthy sweep (same pair, member and positions), FEM and analytical.
+
+    ``fem_increase`` and ``analytical_increase`` are the relative compliance increases caused by
+    the crack (mean and largest over the valid points); ``classic``/``improved`` the relative
+    differences of the cracked analytical model to the cracked FEM.
+    """
+    if cracked.crack is None or healthy.crack is not None:
+        raise ParameterError("crack_summary needs a cracked and a healthy sweep")
+    if cracked.position.shape != healthy.position.shape or not np.allclose(
+            cracked.position, healthy.position) or cracked.member != healthy.member:
+        raise ParameterError("the cracked and healthy sweeps must share member and positions")
+    ok = cracked.valid
+    c = cracked.crack
+    fem_inc = cracked.fem[ok] / healthy.fem[ok] - 1.0
+    out = {"member": cracked.member, "depth_m": c.depth, "angle_deg": math.degrees(c.angle),
+           "start_m": c.start, "excluded_points": int(np.sum(~ok)),
+           "fem_increase_mean": float(np.mean(fem_inc)), "fem_increase_max": float(np.max(fem_inc))}
+    for body in ("classic", "improved"):
+        inc = cracked.analytical(body)[ok] / healthy.analytical(body)[ok] - 1.0
+        out[f"analytical_increase_mean_{body}"] = float(np.mean(inc))
+        out[body] = _stats(cracked.rel_diff(body)[ok])
     return out

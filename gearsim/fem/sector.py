@@ -84,9 +84,10 @@ class GearMesh:
         Node coordinates (m); tooth 0 on the +y axis.
     triangles : ndarray of int, shape (3, n_elements)
     bore_nodes, side_nodes : ndarray of int
-        Nodes on the bore and on the two radial cuts of a sector (empty for the whole gear).
+        Nodes on the bore (on the root chord for the tooth alone) and on the two radial cuts of a
+        sector (empty for the whole gear).
     teeth : int
-        Teeth in the model (``gear.teeth`` for the whole gear).
+        Teeth in the model (``gear.teeth`` for the whole gear, 1 for the tooth alone).
     mesh_size : float
         Element size over the loaded tooth and its neighbours (m).
     crack : Crack or None
@@ -112,6 +113,11 @@ class GearMesh:
         return self.teeth == self.gear.teeth
 
     @property
+    def tooth_only(self) -> bool:
+        """True for the tooth alone, clamped on its root chord (the energy method's support)."""
+        return self.teeth == 1
+
+    @property
     def elements(self) -> int:
         """Number of triangles."""
         return int(self.triangles.shape[1])
@@ -120,7 +126,9 @@ class GearMesh:
 def _check_mesh_args(gear, teeth, mesh_size, far_size, sides):
     if not isinstance(gear, Gear):
         raise ParameterError("gear must be a gearsim.Gear")
-    teeth = check_integer("teeth", teeth, minimum=3)
+    teeth = check_integer("teeth", teeth, minimum=1)
+    if teeth == 2:
+        raise ParameterError("teeth must be 1 (the tooth alone) or an odd number >= 3, got 2")
     if teeth > gear.teeth:
         raise ParameterError(f"teeth must be <= {gear.teeth} (the gear's teeth), got {teeth}")
     if teeth % 2 == 0 and teeth != gear.teeth:
@@ -148,8 +156,9 @@ def mesh_gear(gear: Gear, *, teeth: int | None = None, mesh_size: float | None =
     ----------
     gear : Gear
     teeth : int, optional
-        Teeth in the model: an odd number >= 3 for a sector centred on tooth 0, or
-        ``gear.teeth`` (default) for the whole gear.
+        Teeth in the model: an odd number >= 3 for a sector centred on tooth 0,
+        ``gear.teeth`` (default) for the whole gear, or 1 for tooth 0 alone clamped on the chord
+        between its root corners (the support of the energy method's cantilever, no body).
     mesh_size : float, optional
         Element size (m) over teeth -1, 0, +1 and the body below them; default module / 20.
         Allowed: module/200 ... module/2.
@@ -171,6 +180,7 @@ def mesh_gear(gear: Gear, *, teeth: int | None = None, mesh_size: float | None =
     if crack is not None:
         crack = _check_crack(gear, crack)
     whole = teeth == gear.teeth
+    alone = teeth == 1
     half = (teeth - 1) // 2
     ks = list(range(gear.teeth)) if whole else list(range(-half, half + 1))
 
@@ -197,7 +207,7 @@ def mesh_gear(gear: Gear, *, teeth: int | None = None, mesh_size: float | None =
             return pt((rf * math.sin(angle), rf * math.cos(angle)))
 
         first_point = None
-        if not whole:
+        if not whole and not alone:
             a_left = -teeth * tau / 2.0
             b0 = pt((rint * math.sin(a_left), rint * math.cos(a_left)))
             r0 = root_point(a_left)
@@ -235,7 +245,11 @@ def mesh_gear(gear: Gear, *, teeth: int | None = None, mesh_size: float | None =
                 fine_curves += curves_left + [tip] + curves_right
                 corner_points += [left_pts[0], right_pts[0]]
             prev = right_pts[0]
-        if whole:
+        if alone:
+            chord = geo.addLine(prev, first_point)
+            surface = geo.addPlaneSurface([geo.addCurveLoop(loop + [chord])])
+            bore, sides_curves = [chord], []
+        elif whole:
             loop.append(geo.addCircleArc(prev, O, first_point))
             outer = geo.addCurveLoop(loop)
             q = [pt((rint * math.cos(a), rint * math.sin(a))) for a in (0, 0.5 * math.pi, math.pi,

@@ -241,7 +241,7 @@ def cantilever_check(divisions=(1, 2, 4, 8), *, slenderness: float = 5.0, depth:
         D (m), E (Pa), nu, P (N per m of thickness).
     """
     skfem = require("skfem")
-    slenderness = check_range("slenderness", slenderness, 1.0, 50.0)
+    slenderness = check_range("slenderness", slenderness, 0.25, 50.0)
     divisions = tuple(check_integer("divisions", d, minimum=1) for d in divisions)
     D, E, nu, P = depth, youngs_modulus, poisson_ratio, load
     length = slenderness * D
