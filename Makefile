@@ -28,6 +28,7 @@ bench: setup
 	$(PY) benchmarks/bench_dynamics.py
 	$(PY) benchmarks/bench_datagen.py
 	$(PY) benchmarks/bench_train.py
+	$(PY) benchmarks/bench_fem.py
 
 validation: setup
 	$(PY) -m gearsim validate --out docs/validation.md --figures docs/figures
