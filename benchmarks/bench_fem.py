@@ -2,8 +2,8 @@
 
 Prints figures in words and, as the last line, one JSON object. The target is one preset's sweep
 (both gears, converged mesh: element size module/20) in under 2 minutes on 2 cores. Each gear is
-meshed once, its stiffness matrix factorised once, and the 40 load cases (20 Hertzian patches,
-20 point forces) are right-hand sides of that factorisation.
+meshed once, its stiffness matrix factorised once, and the 23 load cases (20 Hertzian patches,
+3 point forces) are right-hand sides of that factorisation.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def main():
         print(f"{name}: sweep of 20 contact positions on {len(sweeps)} gear(s), {elements} P2 "
               f"triangles, {dofs} dofs in all: {elapsed:.1f} s (target < 120 s); mesh "
               f"{parts['mesh_s']} s, assembly + factorisation {parts['assemble_factor_s']} s, "
-              f"40 load cases per gear {parts['solve_s']} s. classic max |rel diff| "
+              f"23 load cases per gear {parts['solve_s']} s. classic max |rel diff| "
               f"{100 * summ['classic']['max_rel_diff']:.1f} %, improved "
               f"{100 * summ['improved']['max_rel_diff']:.1f} %.")
         figures[name] = {"sweep_s": round(elapsed, 2), "dofs": dofs, "elements": elements,

@@ -30,7 +30,7 @@ than the section measure. Both are computed (``fem`` and ``fem_alt``).
   face width, R the relative radius of curvature of the two involutes at the contact, E* the contact
   modulus), for the whole operating load of :data:`gearsim.presets.OPERATING_POINTS` on one tooth.
   b is of the order of 10-30 µm, below the element size: the patch is sampled at Gauss-Chebyshev
-  points. The same sweep with a point force is solved too (``fem_point_load``): the difference on
+  points. A point force at three of the positions is solved too (``fem_point_load``): the difference on
   the section, h_c/2 or more from the load, shows that the result does not depend on the patch.
 * The neighbouring teeth carry no load: their deflection (the structural coupling) is read at
   their own contact points on the flank, along their line of action, where the line of action of
@@ -107,7 +107,8 @@ class ToothSweep:
         FEM tooth + body compliance of the loaded tooth (Hertzian patch load), m/N, by
         ``measure`` ("section" or "pc", see the module docstring); ``fem_alt`` by the other.
     fem_point_load : ndarray
-        The same with a point force (sensitivity to the load patch).
+        The same with a point force (sensitivity to the load patch), at the first, middle and
+        last position (NaN elsewhere).
     fem_tooth_alone : ndarray or None
         FEM compliance of the tooth alone clamped on its root chord (``tooth_alone=True``).
     crack_crossing : ndarray of bool or None
@@ -295,12 +296,16 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
     patch = (contact[:, :, None] + tangent[:, :, None] * (b[None, :, None] * xi)
              + d[:, :, None] * inward[None, :, None])  # (2, n, q)
     n = roll.size
-    loads = (np.concatenate([patch.reshape(2, -1), contact + d * inward], axis=1),
-             np.concatenate([np.repeat(d, PATCH_SAMPLES, axis=1), d], axis=1),
-             np.zeros((2 * n, n * (PATCH_SAMPLES + 1))))
+    # point forces at three positions only (the check of the patch): each right-hand side costs
+    # as much as the factorisation's share of the sweep
+    pl = np.unique([0, n // 2, n - 1])
+    loads = (np.concatenate([patch.reshape(2, -1), (contact + d * inward)[:, pl]], axis=1),
+             np.concatenate([np.repeat(d, PATCH_SAMPLES, axis=1), d[:, pl]], axis=1),
+             np.zeros((n + pl.size, n * PATCH_SAMPLES + pl.size)))
     for i in range(n):
         loads[2][i, i * PATCH_SAMPLES:(i + 1) * PATCH_SAMPLES] = wq
-        loads[2][n + i, n * PATCH_SAMPLES + i] = 1.0
+    for j in range(pl.size):
+        loads[2][n + j, n * PATCH_SAMPLES + j] = 1.0
 
     # probes: P_c of tooth 0; contact points of teeth +1 and -1 on the same line of action
     tau = gear.tooth_angle
@@ -330,20 +335,22 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
                                 np.concatenate(probe_dir, axis=1)), timings)
     blocks = defl.shape[0] // n
 
-    def readings(case0):
-        """P_c and section measures for the load cases case0 ... case0 + n - 1."""
-        diag = [np.diag(defl[i * n:(i + 1) * n, case0:case0 + n]) for i in range(blocks)]
+    def readings(positions, cases):
+        """P_c and section measures at sweep ``positions`` for the load ``cases``."""
+        diag = [defl[i * n + positions, cases] for i in range(blocks)]
         # rigid motion of the section at the contact height, carried to the contact point:
         # u_c = u(P_y) + theta z x (h_c, 0), theta (anticlockwise) from u_Y(X) = u_Y(0) + theta X
         # read at X = +-h_c/2
-        theta = (diag[-2] - diag[-1]) / h_c
-        return diag, {"pc": diag[0], "section": diag[-3] - theta * h_c * np.sin(a1)}
+        theta = (diag[-2] - diag[-1]) / h_c[positions]
+        return diag, {"pc": diag[0],
+                      "section": diag[-3] - theta * h_c[positions] * np.sin(a1[positions])}
 
-    diag, patch_reading = readings(0)
-    _, point_reading = readings(n)
+    diag, patch_reading = readings(np.arange(n), np.arange(n))
+    _, point_reading = readings(pl, n + np.arange(pl.size))
     other = "pc" if measure == "section" else "section"
     fem, fem_alt = patch_reading[measure].copy(), patch_reading[other].copy()
-    fem_point = point_reading[measure].copy()
+    fem_point = np.full(n, np.nan)
+    fem_point[pl] = point_reading[measure]
     if gear_mesh.tooth_only:
         neighbour = {1: np.full(n, np.nan), -1: np.full(n, np.nan)}
     else:
@@ -446,7 +453,7 @@ def sweep_summary(sweeps) -> dict:
     alt_i = np.concatenate([s.analytical("improved") / s.fem_alt - 1.0 for s in sweeps])
     out["other_measure"] = {"measure": "pc" if sweeps[0].measure == "section" else "section",
                             "classic": _stats(alt), "improved": _stats(alt_i)}
-    out["point_load_vs_patch_max_rel"] = float(max(np.max(np.abs(s.fem_point_load / s.fem - 1))
+    out["point_load_vs_patch_max_rel"] = float(max(np.nanmax(np.abs(s.fem_point_load / s.fem - 1))
                                                    for s in sweeps))
     return out
 
