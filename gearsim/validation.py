@@ -206,6 +206,7 @@ def write_validation_report(out="docs/validation.md", figures="docs/figures") ->
               "constant law.", ""]
     lines += fault_sections(figures, rel_fig)
     lines += dynamics_sections(figures, rel_fig)
+    lines += fem_section(figures, rel_fig)
     out.write_text("\n".join(lines))
     return out
 
@@ -605,4 +606,57 @@ def dynamics_sections(figures: Path, rel_fig: str) -> list[str]:
               "Impulses repeat once per revolution of the faulty gear (0.06 s for the pinion); "
               "sidebands around the mesh frequency are spaced by the faulty gear's shaft "
               "frequency; the healthy pair has none (tests: `tests/test_dynamics.py`).", ""]
+    return lines
+
+
+def fem_section(figures: Path, rel_fig: str) -> list[str]:
+    """Summary of the FEM cross-check (issue 7), from the digest its report leaves in ``figures``.
+
+    The FEM runs are not repeated here (about 2 minutes): ``python -m gearsim fem-check --report
+    docs/fem.md`` writes ``docs/fem.md``, the ``fem_*.png`` figures and ``fem_summary.json``.
+    """
+    import json
+
+    lines = ["", "## FEM cross-check of tooth + body compliance (issue 7)", ""]
+    path = Path(figures) / "fem_summary.json"
+    if not path.exists():
+        return lines + ["Not generated yet: run `python -m gearsim fem-check --report "
+                        "docs/fem.md` (needs the `[fem]` extra)."]
+    d = json.loads(path.read_text())
+
+    def pct(x):  # signed; the "abs" columns are magnitudes
+        return "-" if x is None else f"{100 * x:+.1f} %"
+
+    lines += [f"An open 2D finite-element model (scikit-fem P2 triangles, gmsh mesh of the whole gear "
+              f"from the same geometry functions, plane stress, bore clamped) against the "
+              f"analytical bending + shear + axial + body compliance of one tooth, without Hertz, "
+              f"over {d['points']} contact positions. Full report, method and discussion: "
+              f"[fem.md]({d['report']}) (generated {d['generated']}). FEM checks: cantilever "
+              f"against Timoshenko's exact solution {d['cantilever_error']:+.1e}, discretisation "
+              f"error of the gear sweeps about {100 * (d['convergence_error'] or 0):.2f} %.", "",
+              "| preset | body | max abs (analytical - FEM)/FEM | mean abs | plane strain: mean abs |"
+              " coupling, improved vs FEM: range | mean abs |",
+              "|---|---|---|---|---|---|---|"]
+    for name, p in d["presets"].items():
+        for body in ("classic", "improved"):
+            cpl = p["coupling"] if body == "improved" else None
+            lines.append(f"| {name} | {body} | {pct(p[body]['max_rel_diff'])} | "
+                         f"{pct(p[body]['mean_rel_diff'])} | "
+                         f"{pct(p['plane_strain'][body]['mean_rel_diff'])} | "
+                         f"{pct(cpl['min_signed']) + ' .. ' + pct(cpl['max_signed']) if cpl else 'no coupling'} | "
+                         f"{pct(cpl['mean_rel_diff']) if cpl else ''} |")
+    lines += ["", "Cracked tooth (`seed_dynamics` pinion, root crack at 45°):", "",
+              "| depth | FEM compliance increase (mean) | analytical increase, classic (mean) | "
+              "classic vs FEM: max abs | mean abs |", "|---|---|---|---|---|"]
+    for c in d["cracks"]:
+        lines.append(f"| {1e3 * c['depth_m']:g} mm | {pct(c['fem_increase_mean'])} | "
+                     f"{pct(c['analytical_increase_mean_classic'])} | "
+                     f"{pct(c['classic']['max_rel_diff'])} | {pct(c['classic']['mean_rel_diff'])} |")
+    lines += ["", "The analytical model is the more compliant one, mostly from the energy method's "
+              "cantilever (beam theory on a short deep tooth, largest near the root) and from "
+              "Sainsot's body term near the tip; see fem.md section 7.", ""]
+    for name in d["presets"]:
+        lines.append(f"![FEM {name}]({rel_fig}/fem_{name}.png)")
+        lines.append("")
+    lines.append(f"![FEM crack]({rel_fig}/fem_crack.png)")
     return lines

@@ -197,3 +197,12 @@ def test_summary_keys(healthy_sweep):
     summ = sweep_summary([healthy_sweep])
     assert set(summ) >= {"classic", "improved", "coupling", "other_measure"}
     assert summ["coupling"]["points"] > 0
+
+
+def test_package_imports_without_the_extra(monkeypatch):
+    """gearsim.fem imports without scikit-fem; meshing then names the extra to install."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "gmsh", None)
+    with pytest.raises(ImportError, match=r"pip install gearsim\[fem\]"):
+        mesh_gear(gearsim.preset("seed_dynamics").pinion, mesh_size=COARSE)

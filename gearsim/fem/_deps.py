@@ -17,7 +17,7 @@ def require(name: str):
     """Import and return the module ``name`` ("skfem" or "gmsh"), or raise a helpful ImportError."""
     try:
         return importlib.import_module(name)
-    except ImportError as exc:  # also OSError-free: a broken gmsh wheel raises ImportError too
+    except ImportError as exc:
         raise ImportError(f"{name} could not be imported ({exc}); {_HINT}") from exc
     except OSError as exc:  # gmsh's shared library missing a system dependency (libGLU, libX)
         raise ImportError(f"{name} could not be loaded ({exc}); {_HINT}") from exc

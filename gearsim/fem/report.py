@@ -9,6 +9,7 @@ coupling, and a root crack of several depths. Every number in the report is comp
 from __future__ import annotations
 
 import datetime
+import json
 import math
 import time
 from pathlib import Path
@@ -248,14 +249,19 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
         "b = sqrt(4 F' R / (pi E*)) (Johnson 1985, *Contact Mechanics*, §4.2) for the operating "
         "torque of the preset (30 N·m) on one tooth; ~20 positions from the start to the end of "
         "active contact, solved as right-hand sides of one factorisation.\n"
-        "* **Measure, and the contact singularity**: the deflection is read at P_c, where the "
-        "line of action crosses the tooth centreline, along the line of action (Weber 1949; "
-        "Cornell 1981, J. Mech. Des. 103, 447): the flattening between the flank and P_c is the "
+        "* **Measure, and the contact singularity**: a force on a 2D flank has a "
+        "logarithmically singular displacement under it, so the deflection is not read at the "
+        "load. The energy method's deflection is that of the contact point moving with the plane "
+        "section through it; the FEM counterpart is read on that section: the displacement along "
+        "the line of action of the centreline point at the contact height, plus the section's "
+        "rotation (from the axial displacements at +-h_c/2) times the contact point's lever, "
+        "-theta h_c sin(alpha_1). The flattening between the flank and the centreline is the "
         "contact (Hertz) term, which the analytical model counts apart and which is not compared "
-        "here. A rigid motion of a section moves every point of the line of action equally along "
-        "it, so this is the beam model's deflection of the contact point. The neighbours carry "
-        "no load: they are read at their own contact points (one base pitch away on the same "
-        "line of action).\n"
+        "here (the split of Weber 1949, also used by Cornell 1981, J. Mech. Des. 103, 447). "
+        "As a second reading, P_c, where the line of action crosses the centreline (Weber's "
+        "point), is reported too; it misses the shear between P_c and the contact height and is "
+        "a few % lower. The neighbours carry no load: they are read at their own contact points "
+        "(one base pitch away on the same line of action).\n"
         "* **Analytical side**, per tooth, without Hertz: bending + shear + axial "
         "(`gearsim.tooth`) + body, `classic` (Sainsot et al. 2004) or `improved` (self term of "
         "`gearsim.body.BodyCouplingModel`); coupling: `BodyCouplingModel.coupling_compliance`. "
@@ -299,7 +305,8 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
     L.append("")
     L.append("The beam formula is more compliant than the clamped continuum when the beam is short: "
              "its shear term with the factor 1.2 and plane sections does not hold within a depth "
-             "of the clamp (Saint-Venant zone). This is the first source of the gaps below.")
+             "of the clamp (Saint-Venant zone). For a rectangular beam the effect is small; the tooth gap of "
+             "section 4 is larger (see section 7).")
     L.append("")
 
     # ------------------------------------------------------------- convergence
@@ -326,7 +333,7 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
              f"{conv['order_median']:.2f}; below 2 because of the stress singularity at the sharp "
              f"root corner, which limits the rate however the corner is refined). The sweeps below use "
              f"n = {mesh_size_divisions}: discretisation error about "
-             f"{100 * np.max(np.abs(conv['error_vs_extrapolated'][conv['divisions'].index(mesh_size_divisions)])):.2f} %"
+             f"{100 * np.max(np.abs(conv['error_vs_extrapolated'][conv['divisions'].index(mesh_size_divisions)])):.2f} %."
              if mesh_size_divisions in conv["divisions"] else "")
     L.append("")
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -352,17 +359,19 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
     L.append("")
     L.append("`seed_validation` pinion (h = module/10), sectors of 3, 5 and 7 teeth around the "
              "loaded tooth, radial cuts at mid-gap from the bore to the root circle, clamped "
-             "(`fixed`) or traction-free (`free`), against the whole gear. Largest |difference| "
-             "over 5 contact positions:")
+             "(`fixed`) or traction-free (`free`), against the whole gear: the relative difference "
+             "of largest magnitude over 5 contact positions (signed):")
     L.append("")
     L.append("| teeth | sides | loaded tooth vs whole gear | coupling (tooth +1 / -1) vs whole |")
     L.append("|---|---|---|---|")
+    def extreme(x):  # the signed value of largest magnitude
+        x = np.asarray(x)[np.isfinite(x)]
+        return float(x[np.argmax(np.abs(x))]) if x.size else float("nan")
+
     for c in sup["cases"]:
-        cr = [np.nanmax(np.abs(c["coupling_rel"][k])) if np.any(np.isfinite(
-            c["coupling_rel"][k])) else np.nan for k in (1, -1)]
-        L.append(f"| {c['teeth']} | {c['sides']} | "
-                 f"{100 * np.max(np.abs(c['rel_to_whole'])):.2f} % | "
-                 f"{_pct(cr[0])} / {_pct(cr[1])} |")
+        L.append(f"| {c['teeth']} | {c['sides']} | {_pct(extreme(c['rel_to_whole']))} | "
+                 f"{_pct(extreme(c['coupling_rel'][1]))} / "
+                 f"{_pct(extreme(c['coupling_rel'][-1]))} |")
     L.append("")
     L.append("The bore is 20 mm and the root circle 56 mm: the body is deep, and the torque of "
              "the tooth load is carried by the whole ring. Free cuts leave the sector too soft, "
@@ -403,14 +412,16 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
              "(`seed_validation`: pinion and gear are the same gear, so one sweep). Relative "
              "difference (analytical - FEM) / FEM of the loaded tooth's compliance (tooth + body):")
     L.append("")
-    L.append("| preset | body | max abs | mean abs | range | plane strain: max abs | mean abs |")
-    L.append("|---|---|---|---|---|---|---|")
+    L.append("| preset | body | max abs | mean abs | range | read at P_c: max abs | mean abs | "
+             "plane strain: max abs | mean abs |")
+    L.append("|---|---|---|---|---|---|---|---|---|")
     for name, (summ, summ_s, elapsed, _) in preset_summaries.items():
         for body in ("classic", "improved"):
-            a, b = summ[body], summ_s[body]
+            a, b, c = summ[body], summ_s[body], summ["other_measure"][body]
             L.append(f"| {name} | {body} | {_pct(a['max_rel_diff'])} | "
                      f"{_pct(a['mean_rel_diff'])} | {_pct(a['min_signed'])} .. "
-                     f"{_pct(a['max_signed'])} | {_pct(b['max_rel_diff'])} | "
+                     f"{_pct(a['max_signed'])} | {_pct(c['max_rel_diff'])} | "
+                     f"{_pct(c['mean_rel_diff'])} | {_pct(b['max_rel_diff'])} | "
                      f"{_pct(b['mean_rel_diff'])} |")
     L.append("")
     for name, (summ, summ_s, elapsed, sweeps) in preset_summaries.items():
@@ -439,9 +450,9 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
                          f"{(s.fem[i] - s.fem_tooth_alone[i]) * 1e9:.3f} | "
                          f"{s.body['classic'][i] * 1e9:.3f} | {s.body['improved'][i] * 1e9:.3f} |")
             L.append("")
-        L.append(f"Sweep time (mesh, factorisation, {2 * points} load cases per gear, tooth alone "
+        L.append(f"Sweep time (mesh, factorisation, {points + 3} load cases per gear, tooth alone "
                  f"included): {elapsed:.1f} s for {len(sweeps)} gear(s). Point force instead of "
-                 f"the Hertzian patch changes the P_c deflection by at most "
+                 f"the Hertzian patch (three positions) changes the deflection by at most "
                  f"{100 * summ['point_load_vs_patch_max_rel']:.4f} %.")
         L.append("")
 
@@ -479,8 +490,9 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
              "slit of zero width (duplicated nodes, free faces: the loaded side's root is in "
              "tension and the crack opens). Analytical: the slice model of "
              "`gearsim.faulty_tooth` with one slice (uniform crack). The model's depth limit for "
-             f"this crack is {limit * 1e3:.2f} mm. Points where the line of action between the "
-             "contact and P_c crosses the crack are left out (P_c then lies beyond the cut).")
+             f"this crack is {limit * 1e3:.2f} mm. Points where the crack cuts the section between "
+             "the contact point and the measuring points would be left out (the measure then lies "
+             "beyond the cut); the column says how many.")
     L.append("")
     L.append("| depth q | FEM increase (mean / max) | analytical increase, classic (mean) | "
              "classic vs FEM: max abs | mean abs | improved vs FEM: max abs | mean abs | "
@@ -512,25 +524,46 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
         "(its parabolic-shear correction adds compliance to Sainsot's self term).\n"
         "* **Tooth**: the energy method's cantilever (plane sections, shear factor 1.2, clamped "
         "on the root chord) is more compliant than the same tooth alone, clamped on the same "
-        "chord, in the FEM, most near the root where the loaded part of the tooth is short and "
-        "deep (the cantilever table of section 1 shows the same trend for rectangular beams). "
-        "This is the rigid-base, beam-theory assumption of the energy method, not a mesh effect "
-        "(section 2).\n"
-        "* **Body**: the FEM body term (whole gear minus the tooth alone) is below Sainsot's at "
-        "high contact points (large bending moment at the root). Sainsot's formula is a fit to "
-        "FE results of gears with a trochoidal fillet (our root has a sharp corner and a short "
-        "straight section) within 1.4 <= r_f/r_int <= 7 and 0.01 <= theta_f <= 0.12 rad (both "
-        "presets are inside); the split 'tooth alone + body' is itself a convention (the chord "
-        "clamp of the tooth-alone model is not a physical support), so the two tooth and body "
-        "columns should be read together, the total being the quantity compared.\n"
+        "chord, in the FEM: by about 10 % for contacts near the tip and up to 30-55 % near the "
+        "start of active profile, where the bending arm is short and the shear term dominates. "
+        "This is several times the rectangular-beam gap of section 1 (-2.4 % at l/D = 1), so it "
+        "is not the short-beam shear correction alone: in the continuum the load enters at one "
+        "point of the flank and the part of the tooth above the contact, which carries nothing in "
+        "the beam model, still stiffens the loaded region. It is the beam-theory assumption of the "
+        "energy method, not a mesh effect (section 2: discretisation error below 0.1 %).\n"
+        "* **Body**: the FEM body term (whole gear minus the tooth alone) is close to Sainsot's "
+        "for low contact points and up to 13 % (seed_validation) and 19 % (seed_dynamics) below "
+        "it near the tip, where the root moment is largest. Sainsot's formula is a curve fit to "
+        "the authors' own finite-element results, within 1.4 <= r_f/r_int <= 7 and "
+        "0.01 <= theta_f <= 0.12 rad (both presets are inside); our root (sharp corner, short "
+        "straight section, no fillet) is not theirs. The split 'tooth alone + body' is itself a "
+        "convention (the chord clamp of the tooth-alone model is not a physical support): the "
+        "two columns should be read together, the total being the quantity compared.\n"
         "* **Plane state**: plane strain makes the FEM stiffer still (by a few %), so the gap "
         "grows; the energy method's use of E corresponds to plane stress.\n"
         "* **Coupling**: the `improved` model's coupling term, built from the half-plane "
         "solution anchored at Sainsot's ring translations, is compared directly in section 5.\n"
-        "* **Cracks**: the FEM increase with depth is monotonic; the analytical slice model "
-        "(material beyond the crack line carries no load) overestimates the increase for deep "
-        "cracks and high contact points.")
+        "* **Cracks**: the increase of compliance with depth is monotonic in both; the analytical "
+        "slice model (material beyond the crack line carries no load) gives a larger increase "
+        "than the FEM, the more so the deeper the crack (table of section 6). The cracked "
+        "totals inherit the healthy gap.\n"
+        "* **Sector cuts**: with a 20 mm bore under a 56 mm root circle the body is deep and the "
+        "torque of the tooth load is shared by the whole ring: a sector with clamped cuts is much "
+        "too stiff, with free cuts much too soft (section 3). The whole gear is meshed.")
     L.append("")
     L.append(f"Total report time: {time.perf_counter() - t_start:.0f} s.")
     out.write_text("\n".join(L) + "\n")
+    # the figures of docs/validation.md's FEM section (gearsim.validation.fem_section)
+    digest = {"generated": datetime.date.today().isoformat(), "report": out.name,
+              "mesh_size_divisions": h_div, "points": points,
+              "cantilever_error": float(cc.error_exact_bc[-1]),
+              "convergence_error": float(np.max(np.abs(conv["error_vs_extrapolated"][
+                  conv["divisions"].index(h_div)]))) if h_div in conv["divisions"] else None,
+              "presets": {name: {"classic": summ["classic"], "improved": summ["improved"],
+                                 "coupling": summ["coupling"],
+                                 "plane_strain": {b: summ_s[b] for b in ("classic", "improved")},
+                                 "sweep_s": elapsed}
+                          for name, (summ, summ_s, elapsed, _) in preset_summaries.items()},
+              "cracks": crack_rows}
+    (figures / "fem_summary.json").write_text(json.dumps(digest, indent=1) + "\n")
     return out
