@@ -514,6 +514,13 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
 
     # ------------------------------------------------------------- discussion
     sv, sd = preset_summaries["seed_validation"][0], preset_summaries["seed_dynamics"][0]
+    all_sweeps = [s for v in preset_summaries.values() for s in v[3]]
+    gaps = np.concatenate([sum(s.tooth.values()) / s.fem_tooth_alone - 1 for s in all_sweeps])
+    tooth_gap = (float(gaps.min()), float(gaps.max()))
+    body_gap = "; ".join(
+        f"{name} {s.member} {_pct(s.body['classic'][0] / (s.fem - s.fem_tooth_alone)[0] - 1)} / "
+        f"{_pct(s.body['classic'][-1] / (s.fem - s.fem_tooth_alone)[-1] - 1)}"
+        for name, v in preset_summaries.items() for s in v[3])
     L.append("## 7. Where the differences come from")
     L.append("")
     L.append(
@@ -522,23 +529,25 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
         f"{_pct(sd['classic']['mean_rel_diff'])} (seed_dynamics) on average, `improved` by "
         f"{_pct(sv['improved']['mean_rel_diff'])} and {_pct(sd['improved']['mean_rel_diff'])} "
         "(its parabolic-shear correction adds compliance to Sainsot's self term).\n"
-        "* **Tooth**: the energy method's cantilever (plane sections, shear factor 1.2, clamped "
-        "on the root chord) is more compliant than the same tooth alone, clamped on the same "
-        "chord, in the FEM: by about 10 % for contacts near the tip and up to 30-55 % near the "
-        "start of active profile, where the bending arm is short and the shear term dominates. "
-        "This is several times the rectangular-beam gap of section 1 (-2.4 % at l/D = 1), so it "
-        "is not the short-beam shear correction alone: in the continuum the load enters at one "
-        "point of the flank and the part of the tooth above the contact, which carries nothing in "
-        "the beam model, still stiffens the loaded region. It is the beam-theory assumption of the "
-        "energy method, not a mesh effect (section 2: discretisation error below 0.1 %).\n"
-        "* **Body**: the FEM body term (whole gear minus the tooth alone) is close to Sainsot's "
-        "for low contact points and up to 13 % (seed_validation) and 19 % (seed_dynamics) below "
-        "it near the tip, where the root moment is largest. Sainsot's formula is a curve fit to "
-        "the authors' own finite-element results, within 1.4 <= r_f/r_int <= 7 and "
-        "0.01 <= theta_f <= 0.12 rad (both presets are inside); our root (sharp corner, short "
-        "straight section, no fillet) is not theirs. The split 'tooth alone + body' is itself a "
-        "convention (the chord clamp of the tooth-alone model is not a physical support): the "
-        "two columns should be read together, the total being the quantity compared.\n"
+        f"* **Tooth**: the energy method's cantilever (plane sections, shear factor 1.2, clamped "
+        f"on the root chord) is more compliant than the same tooth alone, clamped on the same "
+        f"chord, in the FEM: by {_pct(tooth_gap[0])} to {_pct(tooth_gap[1])} over the sweeps, "
+        f"least near the tip and most near the start of active profile, where the bending arm is "
+        f"short and the shear term dominates. This is several times the rectangular-beam gap of "
+        f"section 1 ({_pct(-stubby[1.0])} at l/D = 1, sign reversed to read as analytical vs "
+        f"FEM), so it is not the short-beam shear correction alone: in the continuum the load "
+        f"enters at one point of the flank and the part of the tooth above the contact, which "
+        f"carries nothing in the beam model, still stiffens the loaded region. It is the "
+        f"beam-theory assumption of the energy method, not a mesh effect (section 2).\n"
+        f"* **Body**: Sainsot's body term against the FEM body term (whole gear minus the tooth "
+        f"alone): {body_gap}, at the first and last contact position of each sweep (the last "
+        f"are the tip contacts of the pinion, where the root moment is largest). Sainsot's formula "
+        f"is a curve fit to the authors' own finite-element results, within "
+        f"1.4 <= r_f/r_int <= 7 and 0.01 <= theta_f <= 0.12 rad (both presets are inside); our "
+        f"root (sharp corner, short straight section, no fillet) is not theirs. The split 'tooth "
+        f"alone + body' is itself a convention (the chord clamp of the tooth-alone model is not a "
+        f"physical support): the two columns should be read together, the total being the "
+        f"quantity compared.\n"
         "* **Plane state**: plane strain makes the FEM stiffer still (by a few %), so the gap "
         "grows; the energy method's use of E corresponds to plane stress.\n"
         "* **Coupling**: the `improved` model's coupling term, built from the half-plane "
