@@ -257,9 +257,10 @@ class BodyCouplingModel:
         roll_receiver, roll_source : array_like
             Contact roll angles on the two teeth (rad).
         teeth_apart : int
-            Signed tooth spacing, positive when the source tooth lies *ahead* of the receiver in
-            the direction of the tangential load (on the pinion that is the tooth that entered
-            contact later; on the driven gear the one that entered earlier).
+            Signed tooth spacing (x_receiver - x_source) / pitch, x along the tangential load:
+            positive when the *receiver* lies ahead of the source (on the pinion the receiver
+            entered contact earlier, on the driven gear later). The FEM cross-check
+            (``docs/fem.md``) confirms this sign: swapped, the coupling is 13 % further from it.
         """
         offset = teeth_apart * self.gear.tooth_angle * self.gear.root_radius
         g = _halfplane_matrix(float(offset), self.gear.root_thickness, self.gear.youngs_modulus,
