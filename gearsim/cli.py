@@ -189,7 +189,7 @@ def _cmd_fem_check(args) -> int:
             return 0
     if not args.preset:
         raise ParameterError("--preset is required (unless --report is given)")
-    from .fem.check import MEMBERS, crack_summary, sweep_summary, tooth_sweep
+    from .fem.check import crack_summary, sweep_summary, tooth_sweep
     from .fem.report import members_of, plot_cracks, plot_sweeps
     from .faults import Crack
 

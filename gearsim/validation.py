@@ -155,13 +155,12 @@ def write_validation_report(out="docs/validation.md", figures="docs/figures") ->
         f"brings k_max to {_rel(imp['k_max'], th_f['k_max']):+.1f} % of the FEM.",
         f"* The largest gap of the `improved` model to the FEM is {within:.1f} %"
         + (" (within the 5 % aim)." if within <= 5 else
-           ", just outside the 5 % aim. Its cause is the coupling term: it is built from the "
-           "half-plane solution anchored at Sainsot's ring translations, because the fitted "
-           "coupling formulas the thesis uses (Xie et al. 2018) were not available; the "
-           "half-plane neglects the rim curvature between the teeth (2π/z = 9°) and assigns "
-           "the ring's whole tangential root translation to the neighbour tooth, which "
-           "over-couples. The open FEM cross-check (issue 7) is the way to settle it; no "
-           "constant was adjusted to close the gap."),
+           ", just outside the 5 % aim. The open FEM cross-check (`docs/fem.md`, issue 7) "
+           "locates it: per tooth, the energy-method tooth plus Sainsot's body is 9 to 19 % "
+           "more compliant than a plane-stress FEM of the whole gear (most near the root, "
+           "where shear dominates), while the `improved` coupling term is within -10 % to "
+           "+1 % of the FEM's (slightly under-coupling, not over-coupling as first suspected). "
+           "No constant was adjusted to close the gap."),
         "",
     ]
     for body in ("classic", "improved"):

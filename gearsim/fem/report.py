@@ -324,7 +324,7 @@ def write_fem_report(out="docs/fem.md", figures="docs/figures", *, mesh_size_div
         cells = " | ".join(f"{v * 1e9:.5f} ({e:+.1e})" for v, e in zip(
             conv["fem"][i], conv["error_vs_extrapolated"][i]))
         L.append(f"| {d} | {conv['elements'][i]} | {conv['dofs'][i]} | {cells} |")
-    L.append(f"| Richardson | | | " + " | ".join(f"{v * 1e9:.5f}" for v in conv["extrapolated"])
+    L.append("| Richardson | | | " + " | ".join(f"{v * 1e9:.5f}" for v in conv["extrapolated"])
              + " |")
     L.append("")
     L.append(f"Values in 1e-9 m/N, in brackets the relative difference to the Richardson "
