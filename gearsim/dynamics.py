@@ -788,6 +788,33 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
                 transient=transient, steps_per_mesh=n_m)
 
 
+def _decimation_filter(factor: int) -> np.ndarray:
+    """Linear-phase low-pass FIR for decimation by ``factor``: the design of
+    ``scipy.signal.resample_poly`` (cut-off at the new Nyquist frequency, 20 factor + 1 taps,
+    Kaiser window beta = 5, unit gain at DC)."""
+    half = 10 * factor
+    m = np.arange(2 * half + 1) - half
+    h = np.sinc(m / factor) / factor * np.kaiser(2 * half + 1, 5.0)
+    return h / h.sum()
+
+
+def _decimate(x, factor: int, first: int, count: int) -> np.ndarray:
+    """Samples ``first`` to ``first + count`` of ``x`` (batch, n, ...) decimated along axis 1.
+
+    The same zero-phase FIR as ``scipy.signal.resample_poly(x, 1, factor, axis=1)`` (zero
+    padding at the ends), evaluated only at the output samples wanted; numpy only, which spares
+    each dataset worker the import of scipy.signal (about 2 s).
+    """
+    from numpy.lib.stride_tricks import sliding_window_view
+    h = _decimation_filter(factor)
+    half = h.size // 2
+    if (first + count - 1) * factor >= x.shape[1]:
+        raise ValueError("decimation range beyond the signal")
+    pad = [(0, 0), (half, half)] + [(0, 0)] * (x.ndim - 2)
+    windows = sliding_window_view(np.pad(x, pad), h.size, axis=1)
+    return np.ascontiguousarray(windows[:, first * factor:(first + count) * factor:factor] @ h)
+
+
 def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: float = 1.0,
                    sample_rate: float = 20_000.0, transient: float = 0.05,
                    substeps: int = 1, body: str = "improved", store_state: bool = False,
@@ -813,7 +840,7 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
         fastest speed; raised automatically where RK4 stability needs it.
     oversample : int
         Internal sampling rate as a multiple of ``sample_rate``; the outputs are decimated with a
-        linear-phase polyphase FIR filter (``scipy.signal.resample_poly``).
+        linear-phase FIR filter (the design of ``scipy.signal.resample_poly``).
     grid_speed_range : (float, float), optional
         Speed range (rpm) the integration grid is designed for. By default the batch's own
         range, so a configuration's result depends on the fastest and slowest speed in its
@@ -848,15 +875,10 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
     n_final = int(round(duration * sample_rate))
     t_final = np.arange(n_final) / sample_rate
     if oversample > 1:
-        from scipy.signal import resample_poly
         skip = int(round((transient - prep["transient"]) * sample_rate))
-
-        def down(x):  # polyphase linear-phase FIR, delay compensated
-            y = resample_poly(x, 1, oversample, axis=1)
-            return np.ascontiguousarray(y[:, skip:skip + n_final])
-        out_sig = down(out_sig)
+        out_sig = _decimate(out_sig, oversample, skip, n_final)
         if store_state:
-            out_state = down(out_state)
+            out_state = _decimate(out_state, oversample, skip, n_final)
     out = {"time": t_final, "dte": out_sig[:, :, 0],
            "mesh_force": out_sig[:, :, 1], "housing_acceleration": out_sig[:, :, 2],
            "steps_per_mesh": prep["steps_per_mesh"], "n_steps": prep["n_steps"],

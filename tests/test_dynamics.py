@@ -271,3 +271,16 @@ def test_interpolated_fault_tables_match_the_exact_ones(pair, faults):
                                            k_h.max())
     assert np.max(np.abs(interp - exact)) <= 2 * INTERPOLATION_TOLERANCE * k_h.max()
     assert np.max(np.abs(exact - k_h[None])) > 1e-3 * k_h.max()  # the fault is in the tables
+
+
+def test_decimation_matches_scipy_resample_poly():
+    from scipy.signal import resample_poly
+
+    from gearsim.dynamics import _decimate
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((3, 400, 2))
+    ref = resample_poly(x, 1, 4, axis=1)
+    ours = _decimate(x, 4, 5, 80)
+    assert np.allclose(ours, ref[:, 5:85], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="beyond"):
+        _decimate(x, 4, 50, 80)
