@@ -55,4 +55,6 @@ def main(n_instances: int = 96):
 
 
 if __name__ == "__main__":
-    main()
+    # python benchmarks/bench_datagen.py [N_INSTANCES]: a longer run amortises the ~1.5 s start of
+    # each spawned worker (interpreter, imports, loading the compiled kernel)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 96)
