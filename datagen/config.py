@@ -187,10 +187,10 @@ def validate(cfg) -> None:
         raise ParameterError(
             f"window_samples ({cfg.window_samples}) must not exceed the simulated record "
             f"record_duration x sample_rate = {record} samples")
-    unknown = set(cfg.channels) - {"housing_acceleration", "dte", "mesh_force"}
+    unknown = set(cfg.channels) - {"housing_acceleration", "dte", "mesh_force", "pinion_angle"}
     if unknown or not cfg.channels:
         raise ParameterError(f"channels must be a non-empty subset of housing_acceleration, dte,"
-                             f" mesh_force; got {list(cfg.channels)}")
+                             f" mesh_force, pinion_angle; got {list(cfg.channels)}")
     fr = [float(x) for x in cfg.split_fractions]
     if len(fr) != 3 or any(x < 0 for x in fr) or abs(sum(fr) - 1) > 1e-9:
         raise ParameterError(f"split_fractions must be 3 non-negative fractions summing to 1, "

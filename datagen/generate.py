@@ -37,7 +37,7 @@ from .schema import CLASS_NAMES, FORMAT_NAME, SCHEMA_VERSION, DatasetError
 
 __all__ = ["run", "generate_shard", "compute_shard", "write_shard", "config_hash"]
 
-UNITS = {"housing_acceleration": "m/s^2", "dte": "m", "mesh_force": "N"}
+UNITS = {"housing_acceleration": "m/s^2", "dte": "m", "mesh_force": "N", "pinion_angle": "rad"}
 _RUNTIME_KEYS = ("workers", "overwrite", "keep_parts", "progress", "out", "hydra", "executor",
                  "dask")
 
@@ -139,6 +139,8 @@ def compute_shard(cfg, shard: int) -> dict:
                 x = _acquire(x, it, rng)
                 if cfg.domain.adc_bits is not None:
                     x = _quantise(x, int(cfg.domain.adc_bits), it["adc_headroom"])
+            elif name == "pinion_angle":  # an absolute shaft encoder: the angle in [0, 2 pi)
+                x = np.mod(x, 2 * np.pi)
             for w, start in enumerate(it["window_starts"]):
                 signals[k * W + w, c] = x[start:start + S]
     labels = {key: np.repeat([it["labels"][key] for it in insts], W).astype(np.int8)

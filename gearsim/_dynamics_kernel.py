@@ -254,6 +254,7 @@ def _integrate_sample(b, state0, n0, hs, n_steps, k_healthy, period, row_start, 
             out_sig[b, j_out, 0] = delta
             out_sig[b, j_out, 1] = force
             out_sig[b, j_out, 2] = y_sensor
+            out_sig[b, j_out, 3] = cyc * theta_m + X[2 * j] + u * h  # pinion shaft angle
             j_out += 1
         for i in range(n_state):
             s[i] = sn[i]
@@ -264,7 +265,7 @@ def _integrate_sample(b, state0, n0, hs, n_steps, k_healthy, period, row_start, 
 def run(state0, n0, nodes, hs, n_steps, k_healthy, period, row_start, row_of_cycle, dk,
         params, orders, amplitudes, phases, n_sp, n_ld, n_te, housing, t_out, out_sig,
         out_state, store_state):
-    """Integrate the batch; fill out_sig (B, n_out, 3) = (delta, force, housing acc).
+    """Integrate the batch; fill out_sig (B, n_out, 4) = (delta, force, housing acc, angle).
 
     Step n of sample b is the grid step n0[b] + n: mesh cycle (n0+n) // n_m, node
     (n0+n) % n_m of size hs[node]; the stiffness comes from the healthy table plus, for

@@ -529,6 +529,9 @@ class SimulationResult:
         Dynamic mesh force along the line of action (N).
     dte : ndarray (n,)
         Dynamic transmission error delta (m), the mesh deflection along the line of action.
+    pinion_angle : ndarray (n,)
+        Pinion shaft angle (rad, increasing), e.g. for
+        :func:`gearsim.signals.time_synchronous_average` under a fluctuating speed.
     displacement, velocity, acceleration : ndarray (n, 6) or None
         DOF x_p, y_p, theta_p, x_g, y_g, theta_g (m, rad and their derivatives).
     bearing_force : ndarray (n, 4) or None
@@ -546,6 +549,7 @@ class SimulationResult:
     operating: Operating
     pair: GearPair
     faults: tuple = ()
+    pinion_angle: np.ndarray | None = None
     displacement: np.ndarray | None = None
     velocity: np.ndarray | None = None
     acceleration: np.ndarray | None = None
@@ -854,7 +858,10 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
     Returns
     -------
     dict of arrays with a leading batch axis: ``time`` (n,), ``dte``, ``mesh_force``,
-    ``housing_acceleration`` (B, n), and with ``store_state`` ``state`` (B, n, 15).
+    ``housing_acceleration``, ``pinion_angle`` (B, n), and with ``store_state`` ``state``
+    (B, n, 15). ``pinion_angle`` is the pinion shaft angle phi (rad, increasing, from the
+    initial angle at t = 0): what a shaft encoder reads, for order tracking and
+    time-synchronous averaging (the vibratory rotation, micro-radians, is left out).
     """
     oversample = check_integer("oversample", oversample, minimum=1)
     # the kernel samples at oversample x sample_rate (with the analogue anti-alias filter set for
@@ -865,7 +872,7 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
                     max(transient - margin, 0.0) if oversample > 1 else transient, substeps,
                     body, anti_alias_rate=sample_rate, grid_speed_range=grid_speed_range)
     B, n_out = prep["state0"].shape[0], prep["t_out"].size
-    out_sig = np.zeros((B, n_out, 3))
+    out_sig = np.zeros((B, n_out, 4))
     out_state = np.zeros((B, n_out, N_MECH + 5) if store_state else (1, 1, 1))
     _, run = _kernel()
     run(prep["state0"], prep["n0"], prep["nodes"], prep["hs"], prep["n_steps"], prep["k_h"],
@@ -881,6 +888,7 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
             out_state = _decimate(out_state, oversample, skip, n_final)
     out = {"time": t_final, "dte": out_sig[:, :, 0],
            "mesh_force": out_sig[:, :, 1], "housing_acceleration": out_sig[:, :, 2],
+           "pinion_angle": out_sig[:, :, 3],
            "steps_per_mesh": prep["steps_per_mesh"], "n_steps": prep["n_steps"],
            "operating": prep["ops"], "parameters": prep["pars"]}
     if store_state:
@@ -1018,5 +1026,6 @@ def simulate(pair: GearPair, operating: Operating | None = None, faults=(),
     return SimulationResult(time=out["time"], housing_acceleration=out["housing_acceleration"][0],
                             mesh_force=out["mesh_force"][0], dte=out["dte"][0],
                             sample_rate=sample_rate, operating=op, pair=pair,
-                            faults=tuple(faults or ()), displacement=disp, velocity=vel,
+                            faults=tuple(faults or ()), pinion_angle=out["pinion_angle"][0],
+                            displacement=disp, velocity=vel,
                             acceleration=acc, bearing_force=bearing)

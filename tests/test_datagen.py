@@ -52,6 +52,21 @@ def test_generates_a_valid_dataset(tmp_path):
     assert not (tmp_path / "d.h5.parts").exists()
 
 
+def test_shaft_encoder_channel(tmp_path):
+    # an absolute encoder: the pinion angle in [0, 2 pi) whose rate is the instance's speed
+    cfg = make_cfg(tmp_path, "channels=[housing_acceleration,pinion_angle]")
+    run(cfg)
+    with h5py.File(tmp_path / "d.h5", "r") as f:
+        assert list(f.attrs["channel_units"]) == ["m/s^2", "rad"]
+        angle = f["signals"][:, 1, :].astype(float)
+        ids = f["labels/instance_id"][()]
+        rpm = dict(zip(f["instances/instance_id"][()], f["instances/speed_rpm"][()]))
+    assert angle.min() >= 0 and angle.max() < 2 * np.pi
+    rate = np.diff(np.unwrap(angle, axis=1), axis=1).mean(axis=1) * cfg.sample_rate
+    want = np.array([rpm[i] for i in ids]) * 2 * np.pi / 60
+    assert np.allclose(rate, want, rtol=0.02)
+
+
 def test_same_bytes_with_one_and_two_workers(tmp_path):
     run(make_cfg(tmp_path, "workers=1", name="w1.h5"))
     run(make_cfg(tmp_path, "workers=2", name="w2.h5"))

@@ -284,3 +284,20 @@ def test_decimation_matches_scipy_resample_poly():
     assert np.allclose(ours, ref[:, 5:85], rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="beyond"):
         _decimate(x, 4, 50, 80)
+
+
+def test_pinion_angle_output_follows_the_speed(pair):
+    # constant speed: phi = phi_0 + Omega t exactly (the decimation filter keeps ramps);
+    # fluctuating speed: dphi/dt = Omega (1 + a sin(phi + psi))
+    r = gearsim.simulate(pair, operating=Operating(speed_rpm=1200.0), duration=0.05,
+                         initial_angle=0.3)
+    omega = 1200.0 * 2 * math.pi / 60
+    t = r.time + 0.05  # the transient
+    inner = slice(50, -50)
+    phi0 = r.pinion_angle[inner] - omega * t[inner]
+    assert np.ptp(phi0) < 1e-9 and abs(phi0.mean() - 0.3) < pair.mesh_angle / 100
+    op = Operating(speed_rpm=1000.0, speed_fluctuation=((1.0, 0.02, 0.5),))
+    f = gearsim.simulate(pair, operating=op, duration=0.2)
+    rate = np.gradient(f.pinion_angle, f.time)[inner]
+    want = 1000 * 2 * math.pi / 60 * (1 + 0.02 * np.sin(f.pinion_angle[inner] + 0.5))
+    assert np.max(np.abs(rate - want)) < 1e-3 * want.mean()
