@@ -80,6 +80,11 @@ def plot_sweeps(sweeps, path=None, title=""):
     axes[0].set_title("compliance of the loaded tooth")
     axes[1].set_title("analytical vs FEM")
     axes[2].set_title("structural coupling (double contact)")
+    return _finish(fig, axes, path, title)
+
+
+def _finish(fig, axes, path, title):
+    """Common axis labels, grid and legend of the sweep figures; save if ``path`` is given."""
     for ax in axes:
         ax.set_xlabel("contact position from T1 (mm)")
         ax.grid(True, alpha=0.3)
@@ -117,16 +122,7 @@ def plot_cracks(healthy, cracked, path=None, title=""):
                      color=col, label=f"analytical q = {q:g} mm")
     axes[0].set_ylabel("tooth + body compliance (1e-9 m/N)")
     axes[1].set_ylabel("compliance increase by the crack (%)")
-    for ax in axes:
-        ax.set_xlabel("contact position from T1 (mm)")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=6)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=110)
-    return fig
+    return _finish(fig, axes, path, title)
 
 
 def plot_mesh(gear_mesh, path=None, title=""):
