@@ -3,7 +3,7 @@
 Simulates healthy, cracked (0.3-0.8 mm) and spalled (severity-1 sizes) seed_dynamics pinions at
 random speeds (800-1200 rpm) and loads (15-45 N·m), 0.2 s each, and prints the kurtosis of the
 TSA residual (the FM4 family's statistic: about 3 for Gaussian noise, larger for impulses) without
-noise and at 20 dB SNR. Run: ``python examples/fault_detectability.py``.
+noise and at 30 and 20 dB SNR. Run: ``python examples/fault_detectability.py [DURATION_S]``.
 """
 
 import numpy as np
@@ -46,4 +46,5 @@ def main(n=24, seed=1, duration=0.2, sample_rate=20_000.0):
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+    main(duration=float(sys.argv[1]) if len(sys.argv) > 1 else 0.2)
