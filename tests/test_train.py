@@ -174,3 +174,40 @@ def test_spectrum_model_sees_a_sine_at_its_frequency():
     assert s.shape[0] == n // 2 + 1 and int(s.argmax()) == 100
     with pytest.raises(ValueError, match="max_fraction"):
         SpectrumCNN(in_channels=1, classes={"fault_type": 4}, max_fraction=0.0)
+
+
+def test_order_tracking_puts_a_shaft_order_on_its_bin():
+    # a tone at shaft order 26 under a speed that changes by 20 % within the window: in time
+    # it smears over many bins, in the angle domain it sits on bin 26 x revolutions
+    from train.models import OrderTracked
+    n, fs = 4096, 20_000.0
+    t = np.arange(n) / fs
+    omega = 2 * np.pi * 1000 / 60 * (1 + 0.2 * t / t[-1])
+    phi = np.cumsum(omega) / fs + 0.4
+    x = np.stack([np.sin(26 * phi), np.mod(phi, 2 * np.pi)])[None]
+    m = OrderTracked(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN"},
+                     samples_per_rev=256, revolutions=3)
+    y = m.resample(torch.from_numpy(x.astype(np.float32)))
+    assert y.shape == (1, 1, 768)
+    a = np.abs(np.fft.rfft(y[0, 0].numpy()))
+    assert int(np.argmax(a)) == 78 and a[78] > 0.95 * a.sum() / 2
+    t_spec = np.abs(np.fft.rfft(x[0, 0]))
+    assert t_spec.max() < 0.5 * t_spec.sum() / 2  # smeared in the time domain
+    with pytest.raises(ValueError, match="angle channel"):
+        OrderTracked(1, {"fault_type": 4}, {"_target_": "train.models.WDCNN"})
+
+
+def test_order_spectrum_model_trains_on_an_encoder_dataset(tmp_path):
+    from _datasets import TINY_TRAINING, compose_datagen
+    from datagen.generate import run as generate
+    data = tmp_path / "enc.h5"
+    generate(compose_datagen(data, *TINY_TRAINING, "channels=[housing_acceleration,pinion_angle]"))
+    with pytest.raises(ParameterError, match="data.augment.shift"):
+        run(train_cfg(data, tmp_path / "bad", "model=order_spectrum_cnn"))
+    m = run(train_cfg(data, tmp_path / "o", "model=order_spectrum_cnn", "data.augment.shift=0",
+                      "model.revolutions=1", "trainer.max_epochs=1"))
+    assert 0.0 <= m["test"]["fault_type"]["accuracy"] <= 1.0
+    ck = torch.load(tmp_path / "o" / "best.pt", weights_only=True)
+    assert ck["mean"][1] == 0.0 and ck["std"][1] == 1.0  # the angle is not normalised
+    again = evaluate(tmp_path / "o" / "best.pt", data, "test")
+    assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]

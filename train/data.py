@@ -67,15 +67,19 @@ class GearWindows(Dataset):
         change), ``shift`` (max circular time shift in samples). Training only.
     seed : int
         Seed of the augmentation stream (deterministic per epoch and index).
+    fixed_channels : sequence of int
+        Channels that noise and gain leave alone (an encoder's angle).
     """
 
-    def __init__(self, path, indices, mean, std, augment=None, seed=0):
+    def __init__(self, path, indices, mean, std, augment=None, seed=0, fixed_channels=()):
         self.path = str(path)
         self.indices = np.asarray(indices)
         self.mean = np.asarray(mean, dtype=np.float32)[:, None]
         self.std = np.asarray(std, dtype=np.float32)[:, None]
         self.augment = dict(augment or {})
         self.seed = seed
+        self.fixed = np.zeros(self.mean.shape[0], dtype=bool)
+        self.fixed[list(fixed_channels)] = True
         self.epoch = 0
         self._file = None
         import h5py
@@ -98,10 +102,12 @@ class GearWindows(Dataset):
         x = (self._signals()[int(self.indices[i])] - self.mean) / self.std
         if self.augment:
             rng = np.random.default_rng([self.seed, self.epoch, int(i)])
+            free = ~self.fixed[:, None]
             if self.augment.get("gain"):
-                x = x * (1 + rng.uniform(-1, 1) * self.augment["gain"])
+                x = np.where(free, x * (1 + rng.uniform(-1, 1) * self.augment["gain"]), x)
             if self.augment.get("noise"):
-                x = x + rng.standard_normal(x.shape).astype(np.float32) * self.augment["noise"]
+                x = np.where(free, x + rng.standard_normal(x.shape).astype(np.float32)
+                             * self.augment["noise"], x)
             if self.augment.get("shift"):
                 x = np.roll(x, int(rng.integers(-self.augment["shift"], self.augment["shift"] + 1)),
                             axis=-1)

@@ -26,6 +26,8 @@ from gearsim import ParameterError
 from . import distributed
 from .data import TASKS, GearWindows, channel_statistics, split_indices
 
+ANGLE_CHANNELS = ("pinion_angle",)
+
 __all__ = ["run", "evaluate", "load_checkpoint", "CHECKPOINT_FORMAT"]
 
 CHECKPOINT_FORMAT = "gearsim-checkpoint-1"
@@ -223,7 +225,14 @@ def _run(cfg, ctx) -> dict:
     tr_idx = split_indices(path, "train")
     mean, std = channel_statistics(path, tr_idx)
     augment = OmegaConf.to_container(cfg.data.augment) if cfg.data.augment else None
-    train_ds = GearWindows(path, tr_idx, mean, std, augment=augment, seed=cfg.seed)
+    # an encoder's angle (rad) reaches the model as it is: no normalisation, no noise or gain
+    angles = [i for i, name in enumerate(info["channels"]) if name in ANGLE_CHANNELS]
+    mean[angles], std[angles] = 0.0, 1.0
+    if angles and augment and augment.get("shift"):
+        raise ParameterError("data.augment.shift must be 0 with a pinion_angle channel (a "
+                             "circular shift breaks the angle): add data.augment.shift=0")
+    train_ds = GearWindows(path, tr_idx, mean, std, augment=augment, seed=cfg.seed,
+                           fixed_channels=angles)
     val_ds = GearWindows(path, split_indices(path, "val"), mean, std)
     classes = CLASS_COUNTS
     model = instantiate(cfg.model, in_channels=len(info["channels"]), classes=classes).to(device)

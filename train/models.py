@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-__all__ = ["WDCNN", "ResNet1D", "SpectrumCNN", "MultiHead", "standardise"]
+__all__ = ["WDCNN", "ResNet1D", "SpectrumCNN", "OrderTracked", "MultiHead", "standardise"]
 
 
 def standardise(x, eps: float = 1e-8):
@@ -129,3 +129,60 @@ class SpectrumCNN(nn.Module):
 
     def forward(self, x):
         return self.heads(self.features(self.spectrum(x)))
+
+
+def _unwrap(angle):
+    """Unwrap angles (batch, n) in rad along the last axis (jumps larger than pi removed)."""
+    d = torch.diff(angle, dim=-1)
+    d = d - 2 * torch.pi * torch.round(d / (2 * torch.pi))
+    return torch.cat([angle[..., :1], angle[..., :1] + torch.cumsum(d, dim=-1)], dim=-1)
+
+
+class OrderTracked(nn.Module):
+    """Order tracking in front of any of the models: the vibration channels resampled to equal
+    increments of the shaft angle read from an encoder channel (``pinion_angle``, rad).
+
+    A speed change moves every mesh harmonic and sideband in frequency; in the angle domain they
+    stay at fixed orders, so the classifier no longer has to learn speed invariance. The first
+    ``revolutions`` whole revolutions of each window are kept at ``samples_per_rev`` points each
+    (linear interpolation; windows shorter than that are padded with their last value), and with
+    ``average=True`` averaged over the revolutions (time-synchronous average). The inner model
+    sees the vibration channels only.
+    """
+
+    def __init__(self, in_channels: int, classes: dict, inner, angle_channel: int = -1,
+                 samples_per_rev: int = 1024, revolutions: int = 2, average: bool = False):
+        super().__init__()
+        from hydra.utils import instantiate
+        if in_channels < 2:
+            raise ValueError("order tracking needs a vibration channel and an angle channel")
+        if samples_per_rev < 8 or revolutions < 1:
+            raise ValueError("samples_per_rev must be >= 8 and revolutions >= 1")
+        self.angle_channel = angle_channel % in_channels
+        self.samples_per_rev = int(samples_per_rev)
+        self.revolutions = int(revolutions)
+        self.average = bool(average)
+        self.inner = instantiate(inner, in_channels=in_channels - 1, classes=classes)
+
+    def resample(self, x):
+        """Vibration channels at equal angle steps: (batch, channels - 1, revolutions x spr)."""
+        a = self.angle_channel
+        phi = _unwrap(x[:, a].to(torch.float64))
+        vib = torch.cat([x[:, :a], x[:, a + 1:]], dim=1)
+        n = self.revolutions * self.samples_per_rev
+        grid = phi[:, :1] + torch.arange(n, dtype=phi.dtype, device=x.device) * (
+            2 * torch.pi / self.samples_per_rev)
+        grid = torch.minimum(grid, phi[:, -1:])
+        hi = torch.searchsorted(phi.contiguous(), grid.contiguous()).clamp(1, phi.shape[1] - 1)
+        lo = hi - 1
+        p0, p1 = torch.gather(phi, 1, lo), torch.gather(phi, 1, hi)
+        w = ((grid - p0) / torch.clamp(p1 - p0, min=1e-12)).clamp(0, 1).to(x.dtype)[:, None]
+        idx_lo = lo[:, None].expand(-1, vib.shape[1], -1)
+        idx_hi = hi[:, None].expand(-1, vib.shape[1], -1)
+        y = torch.gather(vib, 2, idx_lo) * (1 - w) + torch.gather(vib, 2, idx_hi) * w
+        if self.average:
+            y = y.reshape(y.shape[0], y.shape[1], self.revolutions, self.samples_per_rev).mean(2)
+        return y
+
+    def forward(self, x):
+        return self.inner(self.resample(x))

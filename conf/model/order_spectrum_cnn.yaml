@@ -1,0 +1,16 @@
+# the order spectrum: order tracking from a pinion_angle encoder channel, then the CNN over the
+# log amplitude spectrum of the angle-domain window (train/models.py). Needs a dataset generated
+# with channels=[housing_acceleration,pinion_angle], and data.augment.shift=0
+_target_: train.models.OrderTracked
+_recursive_: false
+angle_channel: -1
+samples_per_rev: 1024
+revolutions: 2
+average: false
+inner:
+  _target_: train.models.SpectrumCNN
+  width: 32
+  blocks: 5
+  kernel: 7
+  max_fraction: 0.5
+  dropout: 0.2
