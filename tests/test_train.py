@@ -204,8 +204,9 @@ def test_order_spectrum_model_trains_on_an_encoder_dataset(tmp_path):
     generate(compose_datagen(data, *TINY_TRAINING, "channels=[housing_acceleration,pinion_angle]"))
     with pytest.raises(ParameterError, match="data.augment.shift"):
         run(train_cfg(data, tmp_path / "bad", "model=order_spectrum_cnn"))
-    m = run(train_cfg(data, tmp_path / "o", "model=order_spectrum_cnn", "data.augment.shift=0",
-                      "model.revolutions=1", "trainer.max_epochs=1"))
+    with pytest.warns(UserWarning, match="covers only"):  # 1024 samples: < 1 revolution
+        m = run(train_cfg(data, tmp_path / "o", "model=order_spectrum_cnn",
+                          "data.augment.shift=0", "model.revolutions=1", "trainer.max_epochs=1"))
     assert 0.0 <= m["test"]["fault_type"]["accuracy"] <= 1.0
     ck = torch.load(tmp_path / "o" / "best.pt", weights_only=True)
     assert ck["mean"][1] == 0.0 and ck["std"][1] == 1.0  # the angle is not normalised

@@ -189,6 +189,20 @@ def _baseline(path_train, splits_eval, seed):
     return out
 
 
+def _check_order_tracking(model, info, speed_range_rpm):
+    """Warn when an order-tracking model asks for more revolutions than the slowest window has."""
+    from .models import OrderTracked
+    if not isinstance(model, OrderTracked):
+        return
+    revs = info["samples"] / info["sample_rate"] * float(speed_range_rpm[0]) / 60.0
+    if revs < model.revolutions:
+        import warnings
+        warnings.warn(f"model.revolutions={model.revolutions}: a window of {info['samples']} "
+                      f"samples covers only {revs:.2f} revolutions at the slowest speed "
+                      f"({float(speed_range_rpm[0]):g} rpm); the rest is padded", UserWarning,
+                      stacklevel=2)
+
+
 def _speed_range(path) -> list:
     import h5py
     with h5py.File(path, "r") as f:
@@ -236,6 +250,7 @@ def _run(cfg, ctx) -> dict:
     val_ds = GearWindows(path, split_indices(path, "val"), mean, std)
     classes = CLASS_COUNTS
     model = instantiate(cfg.model, in_channels=len(info["channels"]), classes=classes).to(device)
+    _check_order_tracking(model, info, _speed_range(path))
     weights = {t: float(cfg.trainer.loss_weights.get(t, 0.0)) for t in TASKS}
     model = ctx.wrap(model, find_unused_parameters=min(weights.values()) <= 0)
     optimizer = instantiate(cfg.optim)(params=model.parameters())
