@@ -310,12 +310,25 @@ def _kernel():
 
 
 # ====================================================================== set-up
+def _contact_events(pair: GearPair) -> list:
+    """Pinion angles in [0, theta_m) at which a pair enters or leaves contact (rad)."""
+    events = sorted({0.0, *[iv[1] for iv in pair.contact_intervals()[:-1]]})
+    return [e for e in events if e < pair.mesh_angle]
+
+
+def _stage_offsets(nodes, theta_m):
+    """Stage angles of every step in a mesh cycle, (steps, 3): start (right limit), middle,
+    end (left limit). The one-sided limits sit 1e-9 theta_m inside the step: well above the
+    1e-12 cycle tolerance of mesh_positions, far below a step."""
+    ends = np.append(nodes[1:], theta_m)
+    eps = 1e-9 * theta_m
+    return np.stack([nodes + eps, 0.5 * (nodes + ends), ends - eps], axis=-1)
+
+
 def _angle_grid(pair: GearPair, steps_per_mesh: int):
     """Step nodes of one mesh cycle (pinion angle, rad) with the contact events on nodes."""
     theta_m = pair.mesh_angle
-    events = sorted({0.0, *[iv[1] for iv in pair.contact_intervals()[:-1]]})
-    events = [e for e in events if e < theta_m]
-    edges = events + [theta_m]
+    edges = _contact_events(pair) + [theta_m]
     nodes = []
     for lo, hi in zip(edges[:-1], edges[1:]):
         n = max(1, int(round(steps_per_mesh * (hi - lo) / theta_m)))
@@ -330,20 +343,15 @@ def _stage_stiffness(pair, faults, body, nodes, theta_m, cycles):
     Evaluated with :func:`gearsim.mesh_stiffness` at the exact angles.
     """
     n = nodes.size
-    ends = np.append(nodes[1:], theta_m)
-    # one-sided limits: well above the 1e-12 cycle tolerance of mesh_positions, far below a step
-    eps = 1e-9 * theta_m
     cycles = np.arange(cycles) if np.isscalar(cycles) else np.asarray(cycles)
-    base = cycles[:, None] * theta_m
-    angles = np.stack([base + nodes + eps, base + 0.5 * (nodes + ends), base + ends - eps],
-                      axis=-1)
+    angles = cycles[:, None, None] * theta_m + _stage_offsets(nodes, theta_m)[None]
     k = mesh_stiffness(pair, faults=faults, body=body, angles=angles.ravel()).stiffness
     return k.reshape(cycles.size, n, 3)
 
 
 INTERPOLATION_TOLERANCE = 1e-6
-"""Largest difference (relative to the healthy peak stiffness) between the 17- and 33-point
-Chebyshev interpolants of a piece of a faulty mesh cycle for the 33-point one to be used."""
+"""Largest difference (relative to the healthy peak stiffness) between the Chebyshev interpolant
+of a piece of a faulty mesh cycle and the one on every other of its points for it to be used."""
 
 
 def _lobatto(n):
@@ -357,16 +365,14 @@ def _lobatto(n):
 
 
 def _barycentric(x_nodes, w, values, x):
-    """Barycentric interpolation of ``values`` (..., n+1) at the nodes to points x (m,)."""
+    """Barycentric interpolation of ``values`` at ``x_nodes`` (weights ``w``) to points x."""
     d = x[:, None] - x_nodes[None, :]
     exact = d == 0.0
-    d = np.where(exact, 1.0, d)
-    c = w / d
-    p = (c @ values.T) / c.sum(axis=1)[:, None]
+    c = w / np.where(exact, 1.0, d)
+    p = (c @ values) / c.sum(axis=1)
     hit = exact.any(axis=1)
-    if hit.any():
-        p[hit] = values.T[np.argmax(exact[hit], axis=1)]
-    return p.T
+    p[hit] = values[np.argmax(exact[hit], axis=1)]
+    return p
 
 
 @functools.lru_cache(maxsize=64)
@@ -441,13 +447,12 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     :func:`gearsim.mesh_stiffness` per configuration.
     """
     n = nodes.size
-    ends = np.append(nodes[1:], theta_m)
     eps = 1e-9 * theta_m
     cycles = np.asarray(cycles)
-    local = np.stack([nodes + eps, 0.5 * (nodes + ends), ends - eps], axis=-1).ravel()
-    events = sorted({0.0, *[iv[1] for iv in pair.contact_intervals()[:-1]]})
-    events = [e for e in events if e < theta_m]
-    rules = {n: (_lobatto(n), _lobatto(n // 2)[1]) for n in (8, 16, 32)}
+    local = _stage_offsets(nodes, theta_m).ravel()
+    events = _contact_events(pair)
+    # Chebyshev-Lobatto rules of 2m + 1 points and the weights of their every-other-point subset
+    rules = {m: (_lobatto(m), _lobatto(m // 2)[1]) for m in (8, 16, 32)}
     pieces = []
     edge_positions = _fault_edge_positions(pair, faults)
     for ci, c in enumerate(cycles):
@@ -470,8 +475,8 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
             continue
         (x_n, w_n), w_half = rules[npts]
         u = (local[sel] - (lo + eps)) / (hi - lo - 2 * eps)
-        p_n = _barycentric(x_n, w_n, kv[None], u)[0]
-        p_half = _barycentric(x_n[::2], w_half, kv[None, ::2], u)[0]
+        p_n = _barycentric(x_n, w_n, kv, u)
+        p_half = _barycentric(x_n[::2], w_half, kv[::2], u)
         if np.max(np.abs(p_n - p_half), initial=0.0) <= INTERPOLATION_TOLERANCE * k_scale:
             out[ci, sel] = p_n
         else:
@@ -990,7 +995,7 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
 
 def _event_nodes(pair, nodes, theta_m):
     """Indices of the grid nodes where a pair enters or leaves contact."""
-    events = [0.0] + [iv[1] for iv in pair.contact_intervals()[:-1]]
+    events = _contact_events(pair)
     return np.array([int(np.argmin(np.abs(nodes - e))) for e in events])
 
 
