@@ -218,9 +218,26 @@ def _worker(args):
 
 
 # --------------------------------------------------------------------- executors
+def warm_up(cfg) -> None:
+    """Load what every shard needs once: h5py, the compiled kernel (numba reads its cache and
+    its own registries on the first call, about 0.7 s) and the pair's cached tables, by a tiny
+    simulation of the config's pair (its result is discarded)."""
+    import h5py  # noqa: F401
+    simulate_batch(build_pair(cfg), [{}], duration=2.0 / cfg.sample_rate,
+                   sample_rate=cfg.sample_rate, transient=0.0, body=cfg.body)
+
+
+def _start_method() -> str:
+    """``fork`` on Linux: the workers inherit the warmed-up main process, so they start at once
+    (a spawned worker spends about 1.5 s importing and loading the kernel before its first
+    shard). Elsewhere ``spawn``, since forking is unsafe with some system libraries (macOS)."""
+    return "fork" if sys.platform.startswith("linux") else "spawn"
+
+
 # An executor computes and writes every shard in ``todo`` into ``parts`` (each one atomically,
 # with its checksum) and calls ``done(shard)`` as each completes, in any order. This one uses the
-# current process for one worker and a spawn Pool otherwise; datagen.dask_executor is the other.
+# current process for one worker and a Pool otherwise (forked from the warmed-up main process on
+# Linux, see _start_method); datagen.dask_executor is the other.
 def map_shards_processes(cfg, todo, parts: Path, done) -> None:
     if cfg.workers == 1 or len(todo) <= 1:
         for s in todo:
@@ -229,7 +246,10 @@ def map_shards_processes(cfg, todo, parts: Path, done) -> None:
         return
     import multiprocessing as mp
     cfg_yaml = OmegaConf.to_yaml(cfg)
-    ctx = mp.get_context("spawn")
+    method = _start_method()
+    if method == "fork":
+        warm_up(cfg)  # no HDF5 file is open in the main process here
+    ctx = mp.get_context(method)
     with ctx.Pool(processes=cfg.workers) as pool:
         for s in pool.imap_unordered(_worker, [(cfg_yaml, s, str(parts)) for s in todo]):
             done(s)
