@@ -118,8 +118,8 @@ def _quadratic(a, m, b, u):
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def _integrate_sample(b, state0, n0, hs, n_steps, k_healthy, period, row_start, row_of_cycle,
-                      dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te, housing, t_out,
+def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
+                      row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te, housing, t_out,
                       out_sig, out_state, store_state, X, theta_m, dense, s, t, sn, k1, k2, k3,
                       k4, dn, si, di, c, hw, hz, hinv, ORD, AMP, BS, BC, TS, TC):
     """All the steps of sample b, in the work arrays given.
@@ -156,6 +156,7 @@ def _integrate_sample(b, state0, n0, hs, n_steps, k_healthy, period, row_start, 
     j = n0[b] - cyc * n_m - 1
     cp = cyc % per if per > 0 else 0
     new_cycle = True
+    have_dn = False  # dn holds the derivative at the current state, with this node's stiffness
     for n_local in range(n_steps):
         if j_out >= n_out:
             break
@@ -184,7 +185,14 @@ def _integrate_sample(b, state0, n0, hs, n_steps, k_healthy, period, row_start, 
         if n_local == 0:
             om0, dom0, tg0, e0, de0 = angle_terms(2 * j, 0.0, BS, BC, TS, TC, ORD, AMP,
                                                   n_sp, n_ld, n_te, c)
-        deriv(s, ka, om0, dom0, tg0, e0, de0, c, k1, nh, hw, hz, hinv)
+        if have_dn and continuous[j]:
+            # first stage = the last step's end derivative (the tables give this node's start
+            # and end stiffness bitwise equal where no pair enters or leaves contact)
+            for i in range(n_state):
+                k1[i] = dn[i]
+        else:
+            deriv(s, ka, om0, dom0, tg0, e0, de0, c, k1, nh, hw, hz, hinv)
+        have_dn = False
         om1, dom1, tg1, e1, de1 = angle_terms(2 * j + 1, 0.0, BS, BC, TS, TC, ORD, AMP,
                                               n_sp, n_ld, n_te, c)
         for i in range(n_state):
@@ -204,6 +212,7 @@ def _integrate_sample(b, state0, n0, hs, n_steps, k_healthy, period, row_start, 
         t1 = sn[10]
         if t_out[j_out] < t1:
             deriv(sn, kb, om2, dom2, tg2, e2, de2, c, dn, nh, hw, hz, hinv)
+            have_dn = True
         while j_out < n_out and t_out[j_out] < t1:
             if t_out[j_out] < t0:
                 j_out += 1
@@ -265,14 +274,17 @@ def _integrate_sample(b, state0, n0, hs, n_steps, k_healthy, period, row_start, 
 
 
 @nb.njit(cache=True, error_model="numpy")
-def run(state0, n0, nodes, hs, n_steps, k_healthy, period, row_start, row_of_cycle, dk,
+def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start, row_of_cycle, dk,
         params, orders, amplitudes, phases, n_sp, n_ld, n_te, housing, t_out, out_sig,
         out_state, store_state):
     """Integrate the batch; fill out_sig (B, n_out, 4) = (delta, force, housing acc, angle).
 
     Step n of sample b is the grid step n0[b] + n: mesh cycle (n0+n) // n_m, node
     (n0+n) % n_m of size hs[node]; the stiffness comes from the healthy table plus, for
-    the cycles a fault touches, the sample's difference rows. ``orders``, ``amplitudes`` and
+    the cycles a fault touches, the sample's difference rows. Where ``continuous[node]`` (no
+    pair enters or leaves contact there) the tables hold equal start and end values at the node,
+    and the step's first stage reuses the derivative computed at the end of the step before
+    (first same as last). ``orders``, ``amplitudes`` and
     ``phases`` (n_terms, B) are the shaft-angle terms of :func:`angle_terms`. Each sample
     runs on its own (the result of a sample does not depend on the rest of the batch).
 
@@ -314,9 +326,49 @@ def run(state0, n0, nodes, hs, n_steps, k_healthy, period, row_start, row_of_cyc
     TS = np.empty((n_terms, n_k))
     TC = np.empty((n_terms, n_k))
     for b in range(B):
-        _integrate_sample(b, state0, n0, hs, n_steps, k_healthy, period, row_start,
+        _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
                           row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te,
                           housing, t_out, out_sig, out_state, store_state, X, theta_m, dense, s,
                           t, sn, k1, k2, k3, k4, dn, si, di, c, hw, hz, hinv, ORD, AMP, BS, BC,
                           TS, TC)
     return out_sig
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def decimate(x, h, factor, first, out):
+    """FIR-filter x (B, n, C) with the odd-length taps h and keep every factor-th sample.
+
+    out[b, m] = sum_k h[k] x[b, (first + m) factor + k - len(h) // 2] (zero outside the
+    signal), for m < out.shape[1]: only the samples kept are computed.
+    """
+    B, n, C = x.shape
+    half = h.size // 2
+    for b in range(B):
+        for m in range(out.shape[1]):
+            centre = (first + m) * factor
+            k0 = max(0, half - centre)
+            k1 = min(h.size, n + half - centre)
+            c = 0
+            while c + 4 <= C:  # four independent sums at a time (instruction-level parallelism)
+                a0 = 0.0
+                a1 = 0.0
+                a2 = 0.0
+                a3 = 0.0
+                for k in range(k0, k1):
+                    hk = h[k]
+                    i = centre + k - half
+                    a0 += hk * x[b, i, c]
+                    a1 += hk * x[b, i, c + 1]
+                    a2 += hk * x[b, i, c + 2]
+                    a3 += hk * x[b, i, c + 3]
+                out[b, m, c] = a0
+                out[b, m, c + 1] = a1
+                out[b, m, c + 2] = a2
+                out[b, m, c + 3] = a3
+                c += 4
+            while c < C:
+                a0 = 0.0
+                for k in range(k0, k1):
+                    a0 += h[k] * x[b, centre + k - half, c]
+                out[b, m, c] = a0
+                c += 1

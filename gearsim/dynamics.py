@@ -325,6 +325,18 @@ def _stage_offsets(nodes, theta_m):
     return np.stack([nodes + eps, 0.5 * (nodes + ends), ends - eps], axis=-1)
 
 
+def _join_continuous(table, continuous):
+    """Give the start of every step at a ``continuous`` node (no contact event there) the end
+    value of the step before, in place, on the step axis -2 of ``table`` (..., steps, 3).
+
+    The stiffness is continuous there, so this changes it by about 1e-9 theta_m times its slope;
+    the equal values let the kernel reuse the last stage's derivative as the next step's first.
+    """
+    j = np.flatnonzero(continuous)
+    table[..., j, 0] = table[..., j - 1, 2]
+    return table
+
+
 def _angle_grid(pair: GearPair, steps_per_mesh: int):
     """Step nodes of one mesh cycle (pinion angle, rad) with the contact events on nodes."""
     theta_m = pair.mesh_angle
@@ -349,11 +361,15 @@ def _stage_stiffness(pair, faults, body, nodes, theta_m, cycles):
     return k.reshape(cycles.size, n, 3)
 
 
-INTERPOLATION_TOLERANCE = 1e-6
+INTERPOLATION_TOLERANCE = 1e-5
 """Largest difference (relative to the healthy peak stiffness) between the Chebyshev interpolant
-of a piece of a faulty mesh cycle and the one on every other of its points for it to be used."""
+of a piece of a faulty mesh cycle and the one on every other of its points for it to be used.
+The slice model's own quadrature changes by about 1e-6 of the stiffness where a contact point
+crosses one of its panel edges, and the interpolant used is far closer to the exact values than
+that difference (the error of the coarser one)."""
 
 
+@functools.lru_cache(maxsize=None)
 def _lobatto(n):
     """Chebyshev-Lobatto points on [0, 1] (n + 1 of them) and their barycentric weights."""
     i = np.arange(n + 1)
@@ -361,6 +377,8 @@ def _lobatto(n):
     w = np.where(i % 2 == 0, 1.0, -1.0)
     w[0] *= 0.5
     w[-1] *= 0.5
+    x.flags.writeable = False
+    w.flags.writeable = False
     return x, w
 
 
@@ -440,47 +458,67 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     Between two contact events the mesh stiffness of a mesh cycle is a smooth function of the
     angle, except where a fault's edge passes the contact (a spall's edge, a crack's mouth or
     tip give jumps or kinks): the cycle is cut at both (:func:`_fault_edge_angles`). Each piece
-    is evaluated exactly at 33 (shorter pieces 17 or 9) Chebyshev-Lobatto points; where that
+    is evaluated exactly at 17 (short pieces 9) Chebyshev-Lobatto points; where that
     interpolant and the one on every other point agree at the stage angles within
-    ``INTERPOLATION_TOLERANCE * k_scale`` it is used, elsewhere (a non-smooth piece, e.g. an
-    elliptical spall's edge) the stage angles are evaluated exactly. At most two calls of
-    :func:`gearsim.mesh_stiffness` per configuration.
+    ``INTERPOLATION_TOLERANCE * k_scale`` it is used. The pieces that fail get the points in
+    between (the rules are nested: 33, or 17 for short pieces, points) and the same test; the
+    stage angles of the pieces that fail again (a non-smooth piece, e.g. an elliptical spall's
+    edge), and of pieces with fewer stage angles than rule points, are evaluated exactly. At
+    most three calls of :func:`gearsim.mesh_stiffness` per configuration.
     """
     n = nodes.size
     eps = 1e-9 * theta_m
     cycles = np.asarray(cycles)
     local = _stage_offsets(nodes, theta_m).ravel()
     events = _contact_events(pair)
-    # Chebyshev-Lobatto rules of 2m + 1 points and the weights of their every-other-point subset
-    rules = {m: (_lobatto(m), _lobatto(m // 2)[1]) for m in (8, 16, 32)}
-    pieces = []
     edge_positions = _fault_edge_positions(pair, faults)
+    out = np.empty((cycles.size, local.size))
+    pending, exact = [], []  # pieces: [cycle index, lo, hi, stage selection, rule m, values]
     for ci, c in enumerate(cycles):
         cuts = np.unique(np.concatenate([events, _fault_edge_angles(pair, edge_positions, int(c),
                                                                     theta_m), [theta_m]]))
         cuts = cuts[np.concatenate([[True], np.diff(cuts) > 4 * eps])]
         for lo, hi in zip(cuts[:-1], cuts[1:]):
-            length = (hi - lo) / theta_m
-            pieces.append((ci, lo, hi, 32 if length > 0.25 else 16 if length > 0.08 else 8))
-    pts = [cycles[ci] * theta_m + (lo + eps) + (hi - lo - 2 * eps) * rules[npts][0][0]
-           for ci, lo, hi, npts in pieces]
-    k_all = mesh_stiffness(pair, faults=faults, body=body, angles=np.concatenate(pts)).stiffness
-    starts = np.cumsum([0] + [p.size for p in pts])
-    out = np.empty((cycles.size, local.size))
-    exact = []
-    for i, (ci, lo, hi, npts) in enumerate(pieces):
-        kv = k_all[starts[i]:starts[i + 1]]
-        sel = (local >= lo) & (local < hi)
-        if not sel.any():
-            continue
-        (x_n, w_n), w_half = rules[npts]
-        u = (local[sel] - (lo + eps)) / (hi - lo - 2 * eps)
-        p_n = _barycentric(x_n, w_n, kv, u)
-        p_half = _barycentric(x_n[::2], w_half, kv[::2], u)
-        if np.max(np.abs(p_n - p_half), initial=0.0) <= INTERPOLATION_TOLERANCE * k_scale:
-            out[ci, sel] = p_n
-        else:
-            exact.append((ci, sel))
+            sel = (local >= lo) & (local < hi)
+            m = 16 if (hi - lo) / theta_m > 0.08 else 8
+            if sel.sum() <= m + 1:
+                if sel.any():
+                    exact.append((ci, sel))
+                continue
+            pending.append([ci, lo, hi, sel, m, None])
+
+    def angles(piece, points):
+        ci, lo, hi = piece[:3]
+        return cycles[ci] * theta_m + (lo + eps) + (hi - lo - 2 * eps) * points
+
+    for refine in (False, True):
+        if not pending:
+            break
+        # new points: the whole rule, or (refining) the ones between the old rule's points
+        new = [_lobatto(2 * p[4])[0][1::2] if refine else _lobatto(p[4])[0] for p in pending]
+        k_new = mesh_stiffness(pair, faults=faults, body=body, angles=np.concatenate(
+            [angles(p, x) for p, x in zip(pending, new)])).stiffness
+        starts = np.cumsum([0] + [x.size for x in new])
+        failed = []
+        for i, p in enumerate(pending):
+            kv = k_new[starts[i]:starts[i + 1]]
+            if refine:
+                values = np.empty(2 * p[4] + 1)
+                values[::2], values[1::2] = p[5], kv
+                p[4], p[5] = 2 * p[4], values
+            else:
+                p[5] = kv
+            ci, lo, hi, sel, m, values = p
+            x_n, w_n = _lobatto(m)
+            u = (local[sel] - (lo + eps)) / (hi - lo - 2 * eps)
+            p_n = _barycentric(x_n, w_n, values, u)
+            p_half = _barycentric(x_n[::2], _lobatto(m // 2)[1], values[::2], u)
+            if np.max(np.abs(p_n - p_half), initial=0.0) <= INTERPOLATION_TOLERANCE * k_scale:
+                out[ci, sel] = p_n
+            else:
+                failed.append(p)
+        pending = failed
+    exact += [(p[0], p[3]) for p in pending]
     if exact:
         ang = np.concatenate([cycles[ci] * theta_m + local[sel] for ci, sel in exact])
         kx = mesh_stiffness(pair, faults=faults, body=body, angles=ang).stiffness
@@ -728,7 +766,8 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     hs = np.diff(np.append(nodes, theta_m))
 
     # stiffness at the stage angles: healthy table, and per faulty sample the cycles that differ
-    k_h = _stage_stiffness(pair, (), body, nodes, theta_m, 1)[0]
+    continuous = ~np.isin(nodes, _contact_events(pair))  # node 0 is always an event
+    k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1)[0], continuous)
     period = np.zeros(B, dtype=np.int64)
     row_start = np.zeros(B, dtype=np.int64)
     rows_all, dk_rows = [], []
@@ -745,8 +784,9 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
         # their hunting period, in a handful of combinations)
         signature = _cycle_signatures(pair, faults, cyc)
         _, first, which = np.unique(signature, axis=0, return_index=True, return_inverse=True)
-        diff = _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cyc[first],
-                                             float(k_h.max())) - k_h[None]
+        diff = _join_continuous(_stage_stiffness_interpolated(
+            pair, faults, body, nodes, theta_m, cyc[first], float(k_h.max())),
+            continuous) - k_h[None]
         affected = np.any(np.abs(diff) > 1e-12 * k_h.max(), axis=(1, 2))
         rows = np.where(affected, len(dk_rows) + np.cumsum(affected) - 1, -1)
         row_of = np.full(P, -1, dtype=np.int64)
@@ -791,6 +831,7 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     t_end = t_out[-1] + 2.0 / sample_rate
     n_steps = int(math.ceil(t_end * omega_max / hs.min())) + 2
     return dict(terms=terms_k, n_te=n_te, state0=state0, n0=n0, nodes=nodes, hs=hs,
+                continuous=continuous,
                 n_steps=n_steps, k_h=k_h, period=period, row_start=row_start,
                 row_of_cycle=row_of_cycle, dk=dk, params=params_k, n_sp=n_sp, n_ld=n_ld,
                 housing=housing_k, t_out=t_out, ops=ops, pars=pars, theta_m=theta_m,
@@ -808,20 +849,21 @@ def _decimation_filter(factor: int) -> np.ndarray:
 
 
 def _decimate(x, factor: int, first: int, count: int) -> np.ndarray:
-    """Samples ``first`` to ``first + count`` of ``x`` (batch, n, ...) decimated along axis 1.
+    """Samples ``first`` to ``first + count`` of ``x`` (batch, n, channels) decimated along
+    axis 1.
 
     The same zero-phase FIR as ``scipy.signal.resample_poly(x, 1, factor, axis=1)`` (zero
-    padding at the ends), evaluated only at the output samples wanted; numpy only, which spares
-    each dataset worker the import of scipy.signal (about 2 s).
+    padding at the ends), evaluated only at the output samples wanted, in the compiled kernel
+    module (which spares each dataset worker the import of scipy.signal, about 2 s, and is
+    about 3x faster than the same filter through numpy).
     """
-    from numpy.lib.stride_tricks import sliding_window_view
-    h = _decimation_filter(factor)
-    half = h.size // 2
     if (first + count - 1) * factor >= x.shape[1]:
         raise ValueError("decimation range beyond the signal")
-    pad = [(0, 0), (half, half)] + [(0, 0)] * (x.ndim - 2)
-    windows = sliding_window_view(np.pad(x, pad), h.size, axis=1)
-    return np.ascontiguousarray(windows[:, first * factor:(first + count) * factor:factor] @ h)
+    from ._dynamics_kernel import decimate
+    x = np.ascontiguousarray(x, dtype=float)
+    out = np.empty((x.shape[0], count, x.shape[2]))
+    decimate(x, _decimation_filter(factor), factor, first, out)
+    return out
 
 
 def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: float = 1.0,
@@ -880,7 +922,8 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
     out_sig = np.zeros((B, n_out, 4))
     out_state = np.zeros((B, n_out, N_MECH + 5) if store_state else (1, 1, 1))
     _, run = _kernel()
-    run(prep["state0"], prep["n0"], prep["nodes"], prep["hs"], prep["n_steps"], prep["k_h"],
+    run(prep["state0"], prep["n0"], prep["nodes"], prep["hs"], prep["continuous"],
+        prep["n_steps"], prep["k_h"],
         prep["period"], prep["row_start"], prep["row_of_cycle"], prep["dk"], prep["params"],
         *prep["terms"], prep["n_sp"], prep["n_ld"], prep["n_te"], prep["housing"],
         prep["t_out"], out_sig, out_state, store_state)

@@ -278,7 +278,7 @@ def test_decimation_matches_scipy_resample_poly():
 
     from gearsim.dynamics import _decimate
     rng = np.random.default_rng(0)
-    x = rng.standard_normal((3, 400, 2))
+    x = rng.standard_normal((3, 400, 5))  # channels in fours and one left over
     ref = resample_poly(x, 1, 4, axis=1)
     ours = _decimate(x, 4, 5, 80)
     assert np.allclose(ours, ref[:, 5:85], rtol=0, atol=1e-12)
