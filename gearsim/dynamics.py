@@ -348,6 +348,26 @@ def _angle_grid(pair: GearPair, steps_per_mesh: int):
     return np.array(nodes), theta_m
 
 
+@functools.lru_cache(maxsize=16)
+def _healthy_stiffness_summary(pair, body):
+    """Peak of the healthy mesh stiffness (100 points per mesh cycle) and its mean on a fixed
+    512-point grid (N/m), cached per pair and body model (every batch of a dataset needs them)."""
+    k_max = float(mesh_stiffness(pair, body=body).stiffness.max())
+    k_mean = float(mesh_stiffness(pair, body=body, points_per_mesh=512).stiffness.mean())
+    return k_max, k_mean
+
+
+@functools.lru_cache(maxsize=16)
+def _healthy_stage_table(pair, body, steps_per_mesh):
+    """Healthy :func:`_stage_stiffness` of one mesh cycle on ``_angle_grid(pair, steps_per_mesh)``,
+    start values joined at the continuous nodes, cached (read-only)."""
+    nodes, theta_m = _angle_grid(pair, steps_per_mesh)
+    continuous = ~np.isin(nodes, _contact_events(pair))  # node 0 is always an event
+    k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1)[0], continuous)
+    k_h.flags.writeable = False
+    return k_h
+
+
 def _stage_stiffness(pair, faults, body, nodes, theta_m, cycles):
     """k at the start (right limit), middle and end (left limit) of every step (N/m).
 
@@ -754,7 +774,7 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     # RK4 stability: |lambda| h_t <= 2 for the fastest mode (the overdamped bearing modes and
     # the housing modes are stiff), at the slowest speed of the batch
     omega_min = min(s_[0] for s_ in speeds) * 2 * math.pi / 60
-    k_max = float(mesh_stiffness(pair, body=body).stiffness.max())
+    k_max, k_mean = _healthy_stiffness_summary(pair, body)
     lam = max(_fastest_rate(pair, k_max, max(p.mesh_damping_ratio for p in pars)),
               max(2 * math.pi * f for p in pars for f in p.housing.frequencies),
               max(2 * math.pi * p.housing.anti_alias_cutoff * (anti_alias_rate or sample_rate)
@@ -767,7 +787,7 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
 
     # stiffness at the stage angles: healthy table, and per faulty sample the cycles that differ
     continuous = ~np.isin(nodes, _contact_events(pair))  # node 0 is always an event
-    k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1)[0], continuous)
+    k_h = _healthy_stage_table(pair, body, steps_per_mesh).copy()
     period = np.zeros(B, dtype=np.int64)
     row_start = np.zeros(B, dtype=np.int64)
     rows_all, dk_rows = [], []
@@ -819,7 +839,6 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     terms_k = np.ascontiguousarray(terms.transpose(2, 1, 0))  # (3, n_terms, B)
     # initial state at the mean stiffness of a fixed grid (not of the integration grid, so that
     # runs on different grids start identically)
-    k_mean = float(mesh_stiffness(pair, body=body, points_per_mesh=512).stiffness.mean())
     state0 = np.stack([_initial_state(pair, op, par, k_mean, n_h, housing[i])
                        for i, (op, par) in enumerate(zip(ops, pars))])
     # the initial angle is moved onto the nearest grid node
