@@ -85,6 +85,18 @@ def main(batch=256, duration=0.5):
           f"(DOP853 rtol 1e-10 reference took {t_fine:.1f} s)")
     print(f"relative RMS DTE error vs DOP853: kernel {error:.2e} (target <= 1e-3), "
           f"RK45 {ivp_error:.2e}")
+    # the channel the classifier learns from, at the default settings (20 kHz out, internal
+    # 80 kHz, FIR decimation) and on the dataset generator's grid, against 8 substeps
+    grid = dict(duration=0.1, transient=0.05, grid_speed_range=(788.0, 1218.0))
+    housing_error = {}
+    for rpm in (800.0, 1200.0):
+        c = {**cfg, "operating": gearsim.Operating(speed_rpm=rpm)}
+        ref = simulate_batch(pair, [c], substeps=8, **grid)["housing_acceleration"][0]
+        housing_error[rpm] = rel_rms(simulate_batch(pair, [c], **grid)["housing_acceleration"][0],
+                                     ref)
+    print("relative RMS housing-acceleration error at the default step against 8 substeps: "
+          + ", ".join(f"{e:.2e} at {rpm:.0f} rpm" for rpm, e in housing_error.items())
+          + " (the overdamped bearing mode, |lambda| h near 2, is integrated only roughly)")
     ratio = rate / ivp_rate
     print(f"speed ratio kernel / solve_ivp: {ratio:.0f} (target >= 300)")
     print(json.dumps({"sim_seconds_per_second_per_core": round(rate, 2),
@@ -92,6 +104,8 @@ def main(batch=256, duration=0.5):
                       "rig_like_sim_seconds_per_second_per_core": round(rate_r, 2),
                       "solve_ivp_sim_seconds_per_second": round(ivp_rate, 5),
                       "ratio": round(ratio, 1), "error": error, "solve_ivp_error": ivp_error,
+                      "housing_error_800_rpm": housing_error[800.0],
+                      "housing_error_1200_rpm": housing_error[1200.0],
                       "batch": batch}))
 
 

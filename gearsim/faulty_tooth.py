@@ -87,13 +87,22 @@ def _involute_alpha_at_height(gear: Gear, y):
         return np.float64(0.5 * (lo + hi))
     lo = np.full_like(y, a2 - math.sqrt((gear.addendum_radius / r_b) ** 2 - 1) - 0.2)
     hi = np.full_like(y, a2)
-    for _ in range(60):
+    for _ in range(24):  # bracket to ~1e-8 rad
         mid = 0.5 * (lo + hi)
         ym = r_b * (np.cos(mid) - (a2 - mid) * np.sin(mid))
         above = ym > y  # Y decreases with alpha
         lo = np.where(above, mid, lo)
         hi = np.where(above, hi, mid)
-    return 0.5 * (lo + hi)
+    # then Newton (dY/dalpha = -r_b (a2 - alpha) cos alpha), kept inside the bracket: where the
+    # slope vanishes (the base circle, alpha = a2) a step that leaves it falls back to the middle
+    alpha = 0.5 * (lo + hi)
+    for _ in range(3):
+        f = r_b * (np.cos(alpha) - (a2 - alpha) * np.sin(alpha)) - y
+        slope = -r_b * (a2 - alpha) * np.cos(alpha)
+        step = np.divide(f, slope, out=np.zeros_like(f), where=slope != 0.0)
+        new = alpha - step
+        alpha = np.where((new >= lo) & (new <= hi), new, alpha)
+    return alpha
 
 
 def _y_base(gear: Gear) -> float:
