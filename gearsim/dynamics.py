@@ -478,13 +478,13 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     Between two contact events the mesh stiffness of a mesh cycle is a smooth function of the
     angle, except where a fault's edge passes the contact (a spall's edge, a crack's mouth or
     tip give jumps or kinks): the cycle is cut at both (:func:`_fault_edge_angles`). Each piece
-    is evaluated exactly at 17 (short pieces 9) Chebyshev-Lobatto points; where that
-    interpolant and the one on every other point agree at the stage angles within
-    ``INTERPOLATION_TOLERANCE * k_scale`` it is used. The pieces that fail get the points in
-    between (the rules are nested: 33, or 17 for short pieces, points) and the same test; the
-    stage angles of the pieces that fail again (a non-smooth piece, e.g. an elliptical spall's
-    edge), and of pieces with fewer stage angles than rule points, are evaluated exactly. At
-    most three calls of :func:`gearsim.mesh_stiffness` per configuration.
+    is evaluated exactly at 9 Chebyshev-Lobatto points; where that interpolant and the one on
+    every other point agree at the stage angles within ``INTERPOLATION_TOLERANCE * k_scale`` it
+    is used. The pieces that fail get the points in between (the rules are nested: 17, then 33
+    points) and the same test; the stage angles of the pieces that fail at 33 points (a
+    non-smooth piece, e.g. an elliptical spall's edge), and of pieces with no more stage angles
+    than 9, are evaluated exactly. At most four calls of :func:`gearsim.mesh_stiffness` per
+    configuration.
     """
     n = nodes.size
     eps = 1e-9 * theta_m
@@ -500,7 +500,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
         cuts = cuts[np.concatenate([[True], np.diff(cuts) > 4 * eps])]
         for lo, hi in zip(cuts[:-1], cuts[1:]):
             sel = (local >= lo) & (local < hi)
-            m = 16 if (hi - lo) / theta_m > 0.08 else 8
+            m = 8  # 9 points; refined to 17 and 33 where needed
             if sel.sum() <= m + 1:
                 if sel.any():
                     exact.append((ci, sel))
@@ -511,7 +511,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
         ci, lo, hi = piece[:3]
         return cycles[ci] * theta_m + (lo + eps) + (hi - lo - 2 * eps) * points
 
-    for refine in (False, True):
+    for refine in (False, True, True):  # 9, 17, 33 points
         if not pending:
             break
         # new points: the whole rule, or (refining) the ones between the old rule's points

@@ -256,6 +256,9 @@ def test_fixed_grid_makes_results_independent_of_the_batch(pair):
     [Crack("gear", 5, depth=1e-3, front="parabolic")],
     [Spall("pinion", 3, center=0.0395, length=2e-3, width=6e-3, depth=0.5e-3,
            shape="elliptical", angle=0.3)],
+    [Crack("pinion", 3, depth=1e-3), Spall("pinion", 3, center=0.0395, length=1.5e-3,
+                                           width=5e-3, depth=0.3e-3, offset=-5e-3),
+     Crack("gear", 7, depth=1.2e-3)],  # crack + spall on one tooth, and a gear fault
 ])
 def test_interpolated_fault_tables_match_the_exact_ones(pair, faults):
     # the stiffness tables of faulty cycles come from Chebyshev interpolation where the
