@@ -233,7 +233,7 @@ def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period,
             h11 = (u ** 3 - u ** 2) * h
             # stiffness inside the step: quadratic through start, middle and end
             ki = _quadratic(ka, km, kb, u)
-            if dense or c[24] != 0.0:
+            if store_state:  # every state, so the accelerations too: a full derivative
                 for i in range(n_state):
                     si[i] = h00 * s[i] + h10 * k1[i] + h01 * sn[i] + h11 * dn[i]
                 # the angle terms inside the step: quadratic through start, middle, end too
@@ -245,21 +245,26 @@ def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period,
                 dei = _quadratic(de0, de1, de2, u)
                 delta, force = deriv(si, ki, omi, domi, tgi, ei, dei, c, di, nh, hw,
                                      hz, hinv)
-                if store_state:
-                    for i in range(N_MECH):
-                        out_state[b, j_out, i] = si[i]
-                    for i in range(5):
-                        out_state[b, j_out, N_MECH + i] = di[5 + i] * omi
+                for i in range(N_MECH):
+                    out_state[b, j_out, i] = si[i]
+                for i in range(5):
+                    out_state[b, j_out, N_MECH + i] = di[5 + i] * omi
                 y_sensor = si[13 + 2 * nh]
             else:
-                # constant speed, no transmission error: only delta, its rate, the sensor
+                # only delta, its rate and the sensor: the same arithmetic as deriv's
                 for i in range(N_MECH):
                     si[i] = h00 * s[i] + h10 * k1[i] + h01 * sn[i] + h11 * dn[i]
                 js = 13 + 2 * nh
                 y_sensor = h00 * s[js] + h10 * k1[js] + h01 * sn[js] + h11 * dn[js]
+                if dense or c[24] != 0.0:  # transmission error inside the step: quadratic
+                    ei = _quadratic(e0, e1, e2, u)
+                    dei = _quadratic(de0, de1, de2, u)
+                else:
+                    ei = c[23]
+                    dei = 0.0
                 ca, sa = c[14], c[15]
-                delta = (si[0] - si[2]) * ca + (si[1] - si[3]) * sa + si[4] - c[23]
-                ddelta = (si[5] - si[7]) * ca + (si[6] - si[8]) * sa + si[9]
+                delta = (si[0] - si[2]) * ca + (si[1] - si[3]) * sa + si[4] - ei
+                ddelta = (si[5] - si[7]) * ca + (si[6] - si[8]) * sa + si[9] - dei
                 force = ki * delta + c[36] * math.sqrt(ki) * ddelta
                 if c[29] > 0.5 and (force < 0.0 or delta <= 0.0):
                     force = 0.0

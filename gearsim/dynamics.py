@@ -385,8 +385,8 @@ INTERPOLATION_TOLERANCE = 1e-5
 """Largest difference (relative to the healthy peak stiffness) between the Chebyshev interpolant
 of a piece of a faulty mesh cycle and the one on every other of its points for it to be used.
 The slice model's own quadrature changes by about 1e-6 of the stiffness where a contact point
-crosses one of its panel edges, and the interpolant used is far closer to the exact values than
-that difference (the error of the coarser one)."""
+crosses one of its panel edges (the pieces are not cut there), so a tighter tolerance would send
+smooth pieces to exact evaluation for differences within the model's own discretisation."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -424,9 +424,12 @@ def _roll_height_table(gear):
 def _fault_edge_positions(pair, faults):
     """Per faulty tooth, the contact positions along the line of action (m) where its contact
     point passes one of its fault breakpoints (crack mouth and tip, spall edges and rows, the
-    corners of a rotated spall; the stiffness has a jump or a kink there) or an edge of the
-    slice model's quadrature panels (its rule changes there: a step of the order of the
-    quadrature error, ~1e-6)."""
+    corners of a rotated spall; the stiffness has a jump or a kink there).
+
+    The edges of the slice model's quadrature panels are not cut at: its rule changes there by
+    a step of the order of its quadrature error, about 1e-6 of the stiffness, below the
+    interpolation tolerance (cutting there too took twice the slice-model evaluations and 1.6
+    times as long, for a largest error against exact tables of 4.5e-6 instead of 8.1e-6)."""
     from .mesh import _prepare_faults
     from .tooth import contact_point
 
@@ -439,9 +442,6 @@ def _fault_edge_positions(pair, faults):
             if isinstance(sp.shape, str) and sp.shape == "rectangular" and sp.angle != 0.0:
                 d = 0.5 * sp.length * math.cos(sp.angle) - 0.5 * sp.width * abs(math.sin(sp.angle))
                 heights += [y_c - d, y_c + d]
-        _, _, alpha_hi, _ = ft._panels(12)
-        r_b, a2 = gear.base_radius, gear.base_half_angle
-        heights += list(r_b * (np.cos(alpha_hi) - (a2 - alpha_hi) * np.sin(alpha_hi)))
         roll, y = _roll_height_table(gear)
         r = np.interp(heights, y, roll, left=np.nan, right=np.nan)
         target = np.asarray(heights)[np.isfinite(r)]
