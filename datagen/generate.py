@@ -32,7 +32,7 @@ from gearsim import ParameterError
 from gearsim.dynamics import simulate_batch
 
 from .config import validate
-from .sampling import build_pair, sample_instance, speed_bounds
+from .sampling import build_pair, grid_speed_range, sample_instance, speed_bands
 from .schema import CLASS_NAMES, FORMAT_NAME, SCHEMA_VERSION, DatasetError
 
 __all__ = ["run", "generate_shard", "compute_shard", "write_shard", "config_hash"]
@@ -123,12 +123,22 @@ def compute_shard(cfg, shard: int) -> dict:
     plain = _plain(OmegaConf.to_container(cfg, resolve=True)) if OmegaConf.is_config(cfg) else cfg
     insts = [sample_instance(plain, i, pair) for i in indices]
     record = int(round(cfg.record_duration * cfg.sample_rate))
-    out = simulate_batch(
-        pair, [{"faults": it["faults"], "operating": it["operating"],
-                "parameters": it["parameters"], "initial_angle": it["initial_angle"]}
-               for it in insts],
-        duration=record / cfg.sample_rate, sample_rate=cfg.sample_rate,
-        transient=cfg.transient, body=cfg.body, grid_speed_range=speed_bounds(cfg))
+    # one batch per integration grid: instances in the same speed band share one
+    edges = speed_bands(cfg)
+    groups = {}
+    for k, it in enumerate(insts):
+        groups.setdefault(grid_speed_range(edges, it["operating"]), []).append(k)
+    out = {}
+    for band, members in groups.items():
+        res = simulate_batch(
+            pair, [{"faults": insts[k]["faults"], "operating": insts[k]["operating"],
+                    "parameters": insts[k]["parameters"],
+                    "initial_angle": insts[k]["initial_angle"]} for k in members],
+            duration=record / cfg.sample_rate, sample_rate=cfg.sample_rate,
+            transient=cfg.transient, body=cfg.body, grid_speed_range=band)
+        for name in cfg.channels:
+            for row, k in enumerate(members):
+                out.setdefault(name, {})[k] = res[name][row]
     W, S, C = cfg.windows_per_instance, cfg.window_samples, len(cfg.channels)
     signals = np.empty((len(insts) * W, C, S), dtype=np.float32)
     for k, it in enumerate(insts):

@@ -17,7 +17,8 @@ from gearsim.cli import apply_overrides
 
 from .config import FAULT_TYPES, LOCATIONS
 
-__all__ = ["build_pair", "sample_instance", "instance_rng", "speed_bounds"]
+__all__ = ["build_pair", "sample_instance", "instance_rng", "speed_bounds", "speed_bands",
+           "grid_speed_range"]
 
 
 def build_pair(cfg):
@@ -57,6 +58,32 @@ def speed_bounds(cfg):
     lo, hi = (float(x) for x in cfg.operating.speed_rpm)
     fl = float(cfg.domain.speed_fluctuation[1]) + float(cfg.domain.speed_drift[1])
     return lo * (1 - fl), hi * (1 + fl)
+
+
+SPEED_BAND_RATIO = 1.12
+"""Widest ratio of fastest to slowest speed of one integration grid. The grid's step is set by
+accuracy at the fastest speed of its range and by the stability of the stiff bearing modes at
+the slowest (``gearsim.simulate_batch``); over the whole speed range of a dataset the second
+costs fast instances up to 40 % more steps than they need."""
+
+
+def speed_bands(cfg) -> np.ndarray:
+    """Edges (rpm) of the fixed speed bands of a config's integration grids: geometric, from
+    :func:`speed_bounds`, each band at most ``SPEED_BAND_RATIO`` wide."""
+    lo, hi = speed_bounds(cfg)
+    n = max(1, math.ceil(math.log(hi / lo) / math.log(SPEED_BAND_RATIO) - 1e-9))
+    return lo * (hi / lo) ** (np.arange(n + 1) / n)
+
+
+def grid_speed_range(edges, operating) -> tuple:
+    """The speed range (rpm) of the grid an instance is integrated on: the bands of ``edges``
+    from the one holding its slowest instantaneous speed to the one holding its fastest. It
+    depends on the instance alone, so an instance is the same in any shard or batch."""
+    amp = sum(abs(a) for _, a, _ in operating.speed_fluctuation)
+    slow, fast = operating.speed_rpm * (1 - amp), operating.speed_rpm * (1 + amp)
+    i = int(np.clip(np.searchsorted(edges, slow, side="right") - 1, 0, edges.size - 2))
+    j = int(np.clip(np.searchsorted(edges, fast, side="left") - 1, 0, edges.size - 2))
+    return float(edges[i]), float(edges[max(i, j) + 1])
 
 
 def _crack(rng, sc, member, tooth, level):

@@ -218,8 +218,9 @@ def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period,
                 j_out += 1
                 continue
             u = (t_out[j_out] - t0) / (t1 - t0)
-            if n_sp > 0:  # t(phi) is not linear: solve its Hermite cubic by Newton
-                for _ in range(4):
+            if n_sp > 0:  # t(phi) is not linear: solve its Hermite cubic by Newton (the linear
+                # guess is within ~1e-5 of the root: two iterations reach rounding, 1e-13)
+                for _ in range(2):
                     tt = ((2 * u ** 3 - 3 * u ** 2 + 1) * t0
                           + (u ** 3 - 2 * u ** 2 + u) * h * k1[10]
                           + (-2 * u ** 3 + 3 * u ** 2) * t1 + (u ** 3 - u ** 2) * h * dn[10])
