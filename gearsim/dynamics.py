@@ -403,13 +403,16 @@ def _lobatto(n):
 
 
 def _barycentric(x_nodes, w, values, x):
-    """Barycentric interpolation of ``values`` at ``x_nodes`` (weights ``w``) to points x."""
+    """Barycentric interpolation of ``values`` at ``x_nodes`` (weights ``w``) to points x.
+
+    ``values`` is (nodes,), or (points, nodes): one set of node values per point."""
     d = x[:, None] - x_nodes[None, :]
     exact = d == 0.0
     c = w / np.where(exact, 1.0, d)
-    p = (c @ values) / c.sum(axis=1)
-    hit = exact.any(axis=1)
-    p[hit] = values[np.argmax(exact[hit], axis=1)]
+    rows = values if values.ndim == 2 else np.broadcast_to(values, c.shape)
+    p = np.einsum("ij,ij->i", c, rows) / c.sum(axis=1)
+    hit = np.flatnonzero(exact.any(axis=1))
+    p[hit] = rows[hit, np.argmax(exact[hit], axis=1)]
     return p
 
 
@@ -514,12 +517,20 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     for refine in (False, True, True):  # 9, 17, 33 points
         if not pending:
             break
-        # new points: the whole rule, or (refining) the ones between the old rule's points
+        # new points: the whole rule, or (refining) the ones between the old rule's points;
+        # the first call also takes the stage angles of the short pieces (evaluated exactly)
         new = [_lobatto(2 * p[4])[0][1::2] if refine else _lobatto(p[4])[0] for p in pending]
+        short = [] if refine else exact
         k_new = mesh_stiffness(pair, faults=faults, body=body, angles=np.concatenate(
-            [angles(p, x) for p, x in zip(pending, new)])).stiffness
+            [angles(p, x) for p, x in zip(pending, new)]
+            + [cycles[ci] * theta_m + local[sel] for ci, sel in short])).stiffness
         starts = np.cumsum([0] + [x.size for x in new])
-        failed = []
+        i0 = starts[-1]
+        for ci, sel in short:
+            out[ci, sel] = k_new[i0:i0 + int(sel.sum())]
+            i0 += int(sel.sum())
+        if not refine:
+            exact = []
         for i, p in enumerate(pending):
             kv = k_new[starts[i]:starts[i + 1]]
             if refine:
@@ -528,13 +539,21 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
                 p[4], p[5] = 2 * p[4], values
             else:
                 p[5] = kv
-            ci, lo, hi, sel, m, values = p
-            x_n, w_n = _lobatto(m)
-            u = (local[sel] - (lo + eps)) / (hi - lo - 2 * eps)
-            p_n = _barycentric(x_n, w_n, values, u)
-            p_half = _barycentric(x_n[::2], _lobatto(m // 2)[1], values[::2], u)
-            if np.max(np.abs(p_n - p_half), initial=0.0) <= INTERPOLATION_TOLERANCE * k_scale:
-                out[ci, sel] = p_n
+        # every pending piece has the same rule here: test them all at once
+        m = pending[0][4]
+        x_n, w_n = _lobatto(m)
+        counts = np.array([int(p[3].sum()) for p in pending])
+        u = np.concatenate([(local[p[3]] - (p[1] + eps)) / (p[2] - p[1] - 2 * eps)
+                            for p in pending])
+        rows = np.stack([p[5] for p in pending])[np.repeat(np.arange(len(pending)), counts)]
+        p_n = _barycentric(x_n, w_n, rows, u)
+        p_half = _barycentric(x_n[::2], _lobatto(m // 2)[1], rows[:, ::2], u)
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        worst = np.maximum.reduceat(np.abs(p_n - p_half), first)
+        failed = []
+        for i, p in enumerate(pending):
+            if worst[i] <= INTERPOLATION_TOLERANCE * k_scale:
+                out[p[0], p[3]] = p_n[first[i]:first[i] + counts[i]]
             else:
                 failed.append(p)
         pending = failed
