@@ -15,8 +15,8 @@ N_MECH = 10  # x_p, y_p, x_g, y_g, q and their velocities
 def _term_sc(t, k, x, BS, BC, TS, TC, ORD):
     """sin and cos of o_t phi + psi_t: at table offset k, or (k < 0) at offset x (rad)."""
     if k >= 0:
-        ts = TS[t, k]
-        tc = TC[t, k]
+        ts = TS[k, t]
+        tc = TC[k, t]
     else:
         ts = math.sin(ORD[t] * x)
         tc = math.cos(ORD[t] * x)
@@ -146,8 +146,8 @@ def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period,
         ORD[q] = orders[q, b]
         AMP[q] = amplitudes[q, b]
         for kx in range(n_k):
-            TS[q, kx] = math.sin(ORD[q] * X[kx])
-            TC[q, kx] = math.cos(ORD[q] * X[kx])
+            TS[kx, q] = math.sin(ORD[q] * X[kx])
+            TC[kx, q] = math.cos(ORD[q] * X[kx])
     j_out = 0
     per = period[b]
     rs = row_start[b]
@@ -329,8 +329,8 @@ def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start
     AMP = np.empty(n_terms)
     BS = np.empty(n_terms)
     BC = np.empty(n_terms)
-    TS = np.empty((n_terms, n_k))
-    TC = np.empty((n_terms, n_k))
+    TS = np.empty((n_k, n_terms))  # stage offset first: one stage reads one row
+    TC = np.empty((n_k, n_terms))
     for b in range(B):
         _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
                           row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te,

@@ -1016,7 +1016,7 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
 
     # the shaft-angle terms evaluated directly at phi (base angle 0, no tables)
     ORD, AMP, PH = (np.ascontiguousarray(a[:, 0]) for a in prep["terms"])
-    BS, BC, no_table = np.sin(PH), np.cos(PH), np.zeros((ORD.size, 1))
+    BS, BC, no_table = np.sin(PH), np.cos(PH), np.zeros((1, ORD.size))
 
     def terms_at(phi):
         return angle_terms(-1, phi, BS, BC, no_table, no_table, ORD, AMP, 0, prep["n_ld"],
