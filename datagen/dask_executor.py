@@ -28,7 +28,7 @@ from omegaconf import OmegaConf
 
 from gearsim import ParameterError
 
-from .generate import _shard_valid, compute_shard, write_shard
+from .generate import _shard_valid, compute_shard, config_from_yaml, write_shard
 
 __all__ = ["map_shards", "shard_task"]
 
@@ -36,7 +36,7 @@ __all__ = ["map_shards", "shard_task"]
 def shard_task(cfg_yaml: str, shard: int, parts):
     """Compute shard ``shard``; write it into ``parts`` and return None, or (parts None) return
     its arrays. Runs on a Dask worker."""
-    cfg = OmegaConf.create(cfg_yaml)
+    cfg = config_from_yaml(cfg_yaml)
     data = compute_shard(cfg, shard)
     if parts is None:
         return data
@@ -155,7 +155,7 @@ def map_shards(cfg, todo, parts: Path, done) -> None:
                         "filesystem shared by the workers and this process (or use "
                         "dask.write=client)")
             else:
-                write_shard(cfg, s, result, parts)
+                write_shard(config_from_yaml(cfg_yaml), s, result, parts)
             fut.release()
             done(s)
             top_up()

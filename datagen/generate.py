@@ -12,6 +12,7 @@ says so when the dataset is already complete.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -44,7 +45,10 @@ _RUNTIME_KEYS = ("workers", "overwrite", "keep_parts", "progress", "out", "hydra
 
 def config_hash(cfg) -> str:
     """Hash of everything that changes the data (not workers, paths or progress display)."""
-    c = OmegaConf.to_container(cfg, resolve=True)
+    cached = getattr(cfg, "__dict__", {}).get("_hash") if isinstance(cfg, _Plain) else None
+    if cached is not None:
+        return cached
+    c = dict(cfg) if isinstance(cfg, _Plain) else OmegaConf.to_container(cfg, resolve=True)
     for k in _RUNTIME_KEYS:
         c.pop(k, None)
     return hashlib.sha256(json.dumps(c, sort_keys=True).encode()).hexdigest()[:16]
@@ -85,6 +89,7 @@ def _quantise(x, bits, headroom):
 
 def generate_shard(cfg, shard: int, parts: Path) -> Path:
     """Compute shard ``shard`` and write it atomically to ``parts``; return its path."""
+    cfg = prepare_config(cfg)
     return write_shard(cfg, shard, compute_shard(cfg, shard), parts)
 
 
@@ -113,15 +118,35 @@ def _plain(value):
     return value
 
 
+def prepare_config(cfg) -> _Plain:
+    """The resolved config as plain objects, with its hash and gear pair kept alongside.
+
+    Reading an OmegaConf node costs microseconds and a shard reads many, and the hash and the
+    pair are the same for every shard: a worker prepares its config once (an already prepared
+    one is returned as it is)."""
+    if isinstance(cfg, _Plain) and "_hash" in cfg.__dict__:
+        return cfg
+    plain = cfg if isinstance(cfg, _Plain) else _plain(OmegaConf.to_container(cfg, resolve=True))
+    plain.__dict__["_hash"] = config_hash(plain)
+    plain.__dict__["_pair"] = build_pair(plain)
+    return plain
+
+
+@functools.lru_cache(maxsize=4)
+def config_from_yaml(cfg_yaml: str) -> _Plain:
+    """:func:`prepare_config` of a config sent to a worker as YAML (cached: a worker gets the
+    same text with every shard)."""
+    return prepare_config(OmegaConf.create(cfg_yaml))
+
+
 def compute_shard(cfg, shard: int) -> dict:
     """Arrays of shard ``shard``: ``signals``, ``labels/*``, ``instances/*`` (pure: no I/O)."""
-    pair = build_pair(cfg)
+    cfg = prepare_config(cfg)
+    pair = cfg.__dict__["_pair"]
     n = cfg.n_instances
     first = shard * cfg.shard_size
     indices = list(range(first, min(first + cfg.shard_size, n)))
-    # plain objects: reading an OmegaConf node costs microseconds, and sampling reads many
-    plain = _plain(OmegaConf.to_container(cfg, resolve=True)) if OmegaConf.is_config(cfg) else cfg
-    insts = [sample_instance(plain, i, pair) for i in indices]
+    insts = [sample_instance(cfg, i, pair) for i in indices]
     record = int(round(cfg.record_duration * cfg.sample_rate))
     # one batch per integration grid: instances in the same speed band share one
     edges = speed_bands(cfg)
@@ -222,8 +247,7 @@ def _shard_valid(path: Path) -> bool:
 def _worker(args):
     cfg_yaml, shard, parts = args
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles interruption
-    cfg = OmegaConf.create(cfg_yaml)
-    generate_shard(cfg, shard, Path(parts))
+    generate_shard(config_from_yaml(cfg_yaml), shard, Path(parts))
     return shard
 
 
@@ -250,8 +274,9 @@ def _start_method() -> str:
 # Linux, see _start_method); datagen.dask_executor is the other.
 def map_shards_processes(cfg, todo, parts: Path, done) -> None:
     if cfg.workers == 1 or len(todo) <= 1:
+        plain = prepare_config(cfg)
         for s in todo:
-            generate_shard(cfg, s, parts)
+            generate_shard(plain, s, parts)
             done(s)
         return
     import multiprocessing as mp
