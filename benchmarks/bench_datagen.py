@@ -36,7 +36,7 @@ def measure(workers: int, n_instances: int, tmp: Path):
     return float(rate.group(1)), wall
 
 
-def main(n_instances: int = 96):
+def main(n_instances: int = 384):
     tmp = Path(tempfile.mkdtemp())
     try:
         measure(1, 4, tmp)  # compile the kernel into numba's cache if it is not there yet
@@ -58,5 +58,7 @@ def main(n_instances: int = 96):
 
 
 if __name__ == "__main__":
-    # python benchmarks/bench_datagen.py [N_INSTANCES]
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 96)
+    # python benchmarks/bench_datagen.py [N_INSTANCES]: 384 instances (1536 windows, about 8 s
+    # with 2 workers) by default; in a shorter run the fixed start-up (about 0.8 s before the
+    # first shard: numba's import and cache, shared by the forked workers) weighs on the scaling
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 384)
