@@ -187,3 +187,24 @@ def test_inspect_cli(tmp_path):
                          cwd=ROOT)
     assert out.returncode == 0, out.stderr
     assert "fault_type:" in out.stdout and (tmp_path / "ex.png").stat().st_size > 1000
+
+
+def test_speed_bands_hold_each_instance_on_a_narrow_grid(tmp_path):
+    # each instance is integrated on the grid of the bands that hold its speed range: fixed by
+    # the config, at most SPEED_BAND_RATIO wide (one band unless its fluctuation crosses an edge)
+    from datagen.generate import prepare_config
+    from datagen.sampling import (SPEED_BAND_RATIO, grid_speed_range, sample_instance,
+                                  speed_bands, speed_bounds)
+    cfg = prepare_config(make_cfg(tmp_path, "n_instances=40"))
+    edges = speed_bands(cfg)
+    lo, hi = speed_bounds(cfg)
+    assert edges[0] == pytest.approx(lo) and edges[-1] == pytest.approx(hi)
+    assert np.all(edges[1:] / edges[:-1] <= SPEED_BAND_RATIO * (1 + 1e-12))
+    assert edges.size > 3  # 788-1218 rpm: several bands
+    for i in range(40):
+        op = sample_instance(cfg, i, cfg.__dict__["_pair"])["operating"]
+        amp = sum(a for _, a, _ in op.speed_fluctuation)
+        a, b = grid_speed_range(edges, op)
+        assert a <= op.speed_rpm * (1 - amp) and op.speed_rpm * (1 + amp) <= b
+        assert b / a <= SPEED_BAND_RATIO ** 2 * (1 + 1e-12)
+        assert a in edges and b in edges
