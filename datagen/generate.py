@@ -264,8 +264,13 @@ def warm_up(cfg) -> None:
 def _start_method() -> str:
     """``fork`` on Linux: the workers inherit the warmed-up main process, so they start at once
     (a spawned worker spends about 1.5 s importing and loading the kernel before its first
-    shard). Elsewhere ``spawn``, since forking is unsafe with some system libraries (macOS)."""
-    return "fork" if sys.platform.startswith("linux") else "spawn"
+    shard). ``spawn`` elsewhere, since forking is unsafe with some system libraries (macOS), and
+    wherever the calling process runs other Python threads (a notebook kernel, a Dask client):
+    a fork copies their locks in whatever state they are."""
+    import threading
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
 
 
 # An executor computes and writes every shard in ``todo`` into ``parts`` (each one atomically,

@@ -75,6 +75,29 @@ def test_same_bytes_with_one_and_two_workers(tmp_path):
         assert np.array_equal(a[key], b[key]), key
 
 
+def test_workers_are_spawned_when_the_caller_runs_threads(tmp_path):
+    # forking a process with other threads copies their locks: the pool is spawned then, and
+    # gives the same bytes as the forked one
+    import threading
+
+    import datagen.generate as generate
+    assert generate._start_method() == ("fork" if sys.platform.startswith("linux")
+                                        else "spawn")
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:
+        assert generate._start_method() == "spawn"
+        run(make_cfg(tmp_path, "workers=2", name="spawned.h5"))
+    finally:
+        stop.set()
+        thread.join()
+    run(make_cfg(tmp_path, "workers=2", name="forked.h5"))
+    a, b = read(tmp_path / "spawned.h5"), read(tmp_path / "forked.h5")
+    for key in a:
+        assert np.array_equal(a[key], b[key]), key
+
+
 def test_rerun_does_nothing_and_other_config_is_refused(tmp_path, capsys):
     run(make_cfg(tmp_path))
     again = run(make_cfg(tmp_path))
