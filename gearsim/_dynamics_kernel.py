@@ -119,9 +119,9 @@ def _quadratic(a, m, b, u):
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
-                      row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te, housing, t_out,
-                      out_sig, out_state, store_state, X, theta_m, dense, s, t, sn, k1, k2, k3,
-                      k4, dn, si, di, c, hw, hz, hinv, ORD, AMP, BS, BC, TS, TC):
+                      row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te,
+                      housing, t_out, out_sig, out_state, store_state, X, theta_m, dense, s, t,
+                      sn, k1, k2, k3, k4, dn, si, di, c, hw, hz, hinv, ORD, AMP, BS, BC, TS, TC):
     """All the steps of sample b, in the work arrays given.
 
     Compiled without numba's reference counting (``_nrt=False``, a numba option since 0.4x):

@@ -337,6 +337,11 @@ def _join_continuous(table, continuous):
     return table
 
 
+def _continuous_nodes(pair, nodes):
+    """Which grid nodes are not contact events (node 0 always is one)."""
+    return ~np.isin(nodes, _contact_events(pair))
+
+
 def _angle_grid(pair: GearPair, steps_per_mesh: int):
     """Step nodes of one mesh cycle (pinion angle, rad) with the contact events on nodes."""
     theta_m = pair.mesh_angle
@@ -362,8 +367,8 @@ def _healthy_stage_table(pair, body, steps_per_mesh):
     """Healthy :func:`_stage_stiffness` of one mesh cycle on ``_angle_grid(pair, steps_per_mesh)``,
     start values joined at the continuous nodes, cached (read-only)."""
     nodes, theta_m = _angle_grid(pair, steps_per_mesh)
-    continuous = ~np.isin(nodes, _contact_events(pair))  # node 0 is always an event
-    k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1)[0], continuous)
+    k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1)[0],
+                           _continuous_nodes(pair, nodes))
     k_h.flags.writeable = False
     return k_h
 
@@ -514,13 +519,12 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
         ci, lo, hi = piece[:3]
         return cycles[ci] * theta_m + (lo + eps) + (hi - lo - 2 * eps) * points
 
+    short, exact = exact, []  # evaluated exactly, in the first round's call
     for refine in (False, True, True):  # 9, 17, 33 points
         if not pending:
             break
-        # new points: the whole rule, or (refining) the ones between the old rule's points;
-        # the first call also takes the stage angles of the short pieces (evaluated exactly)
+        # new points: the whole rule, or (refining) the ones between the old rule's points
         new = [_lobatto(2 * p[4])[0][1::2] if refine else _lobatto(p[4])[0] for p in pending]
-        short = [] if refine else exact
         k_new = mesh_stiffness(pair, faults=faults, body=body, angles=np.concatenate(
             [angles(p, x) for p, x in zip(pending, new)]
             + [cycles[ci] * theta_m + local[sel] for ci, sel in short])).stiffness
@@ -529,8 +533,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
         for ci, sel in short:
             out[ci, sel] = k_new[i0:i0 + int(sel.sum())]
             i0 += int(sel.sum())
-        if not refine:
-            exact = []
+        short = []
         for i, p in enumerate(pending):
             kv = k_new[starts[i]:starts[i + 1]]
             if refine:
@@ -557,7 +560,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
             else:
                 failed.append(p)
         pending = failed
-    exact += [(p[0], p[3]) for p in pending]
+    exact = short + [(p[0], p[3]) for p in pending]
     if exact:
         ang = np.concatenate([cycles[ci] * theta_m + local[sel] for ci, sel in exact])
         kx = mesh_stiffness(pair, faults=faults, body=body, angles=ang).stiffness
@@ -805,7 +808,7 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     hs = np.diff(np.append(nodes, theta_m))
 
     # stiffness at the stage angles: healthy table, and per faulty sample the cycles that differ
-    continuous = ~np.isin(nodes, _contact_events(pair))  # node 0 is always an event
+    continuous = _continuous_nodes(pair, nodes)
     k_h = _healthy_stage_table(pair, body, steps_per_mesh).copy()
     period = np.zeros(B, dtype=np.int64)
     row_start = np.zeros(B, dtype=np.int64)
@@ -893,7 +896,7 @@ def _decimate(x, factor: int, first: int, count: int) -> np.ndarray:
     The same zero-phase FIR as ``scipy.signal.resample_poly(x, 1, factor, axis=1)`` (zero
     padding at the ends), evaluated only at the output samples wanted, in the compiled kernel
     module (which spares each dataset worker the import of scipy.signal, about 2 s, and is
-    about 3x faster than the same filter through numpy).
+    about twice as fast as the same filter through numpy).
     """
     if (first + count - 1) * factor >= x.shape[1]:
         raise ValueError("decimation range beyond the signal")
