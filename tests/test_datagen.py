@@ -231,3 +231,33 @@ def test_speed_bands_hold_each_instance_on_a_narrow_grid(tmp_path):
         assert a <= op.speed_rpm * (1 - amp) and op.speed_rpm * (1 + amp) <= b
         assert b / a <= SPEED_BAND_RATIO ** 2 * (1 + 1e-12)
         assert a in edges and b in edges
+
+
+def _detectability(*overrides):
+    from datagen.detectability import detection_indices
+    from _datasets import compose_datagen
+    cfg = compose_datagen("unused.h5", "n_instances=6", "windows_per_instance=2",
+                          "window_samples=1024", "record_duration=0.1", "transient=0.02",
+                          "scenario.fault_type_probabilities={healthy: 0.0, crack: 0.5, "
+                          "spall: 0.5, crack_spall: 0.0}", "domain.adc_bits=null", *overrides)
+    return detection_indices(cfg)
+
+
+def test_detection_index_scales_with_snr_and_severity():
+    from scipy.special import ndtr
+    from datagen.detectability import ORACLE_99, summarise
+    assert ndtr(-ORACLE_99 / 2) == pytest.approx(0.01, abs=1e-5)
+    small = _detectability("domain.snr_db=[20,20]", "scenario.severity_probabilities=[1,0,0]")
+    assert small["d_prime"].size == 12 and np.all(small["fault_type"] > 0)
+    # the same instances (same draws) 6.02 dB quieter: d' doubles exactly
+    quiet = _detectability("domain.snr_db=[26.0206,26.0206]",
+                           "scenario.severity_probabilities=[1,0,0]")
+    np.testing.assert_allclose(quiet["d_prime"], 2 * small["d_prime"], rtol=1e-6)
+    # the same teeth with the largest faults: a larger signature on every window
+    large = _detectability("domain.snr_db=[20,20]", "scenario.severity_probabilities=[0,0,1]")
+    assert np.all(large["severity"] == 3)
+    assert np.median(large["d_prime"] / small["d_prime"]) > 2
+    rows = summarise(large)
+    assert rows[-1]["windows"] == 12 and 0 <= rows[-1]["oracle_error"] < 0.5
+    clean = _detectability("domain=clean")
+    assert np.all(np.isinf(clean["d_prime"]))

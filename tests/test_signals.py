@@ -65,6 +65,40 @@ def test_tsa_of_a_speed_varying_signal():
     assert np.allclose(peaks, [3.0, 20.0], atol=0.02) and np.allclose(vals, [1.0, 0.5], rtol=0.05)
 
 
+def test_band_limited_tsa_of_high_mesh_harmonics():
+    # a 26-tooth pinion at 1000 rpm +- 5 %: mesh harmonics 1-14 reach 6.4 kHz of a 20 kHz
+    # record (under the low-pass edge, 0.8 of 10 kHz). The Lanczos resampling keeps the TSA
+    # exact to 6e-4, a cubic spline to 3e-3 (and on measured-like housing signals, with
+    # content up to the Nyquist rate, to 3 % against 0.03 %: docs/training.md)
+    fs = 20_000.0
+    n = 20_000
+    t = np.arange(n) / fs
+    angle = 0.2 + 2 * math.pi * (1000 / 60 * t + 0.05 * np.sin(2 * math.pi * 3 * t) / 3)
+    harmonics = {26 * k: 1.0 / k for k in range(1, 15)}
+    x = sum(a * np.cos(o * angle + 0.3 * o) for o, a in harmonics.items())
+    theta = angle[0] + np.arange(1560) * 2 * math.pi / 1560
+    expected = sum(a * np.cos(o * theta + 0.3 * o) for o, a in harmonics.items())
+    err = {}
+    for method in ("lanczos", "cubic"):
+        tsa, revs = sg.time_synchronous_average(x, fs, shaft_angle=angle, samples_per_rev=1560,
+                                                method=method)
+        assert revs >= 15
+        err[method] = np.sqrt(np.mean((tsa - expected) ** 2) / np.mean(expected ** 2))
+    assert err["lanczos"] < 1e-3
+    assert err["cubic"] > 3 * err["lanczos"]
+    # 1200 raw samples per revolution onto 512 points: order 450 (above the grid's Nyquist
+    # order 256) is low-passed, not folded to order 62
+    x2 = np.cos(26 * angle) + np.cos(450 * angle)
+    y, _ = sg.angular_resample(x2, fs, shaft_angle=angle, samples_per_rev=512)
+    orders, amp = sg.amplitude_spectrum(y, 512)
+    assert amp[np.abs(orders - 26) < 0.5].max() > 0.95
+    assert amp[np.abs(orders - 62) < 5].max() < 1e-3
+    y, _ = sg.angular_resample(x2, fs, shaft_angle=angle, samples_per_rev=512, method="cubic")
+    assert sg.amplitude_spectrum(y, 512)[1][np.abs(orders - 62) < 5].max() > 0.1  # folded
+    with pytest.raises(ParameterError, match="method"):
+        sg.angular_resample(x, fs, shaft_angle=angle, method="linear")
+
+
 def test_indicator_values_of_known_signals():
     rng = np.random.default_rng(1)
     g = rng.standard_normal(400_000)

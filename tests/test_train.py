@@ -197,6 +197,116 @@ def test_order_tracking_puts_a_shaft_order_on_its_bin():
         OrderTracked(1, {"fault_type": 4}, {"_target_": "train.models.WDCNN"})
 
 
+def _encoder_window(harmonics, rpm=1000.0, n=4096, fs=20_000.0, chirp=0.15, teeth=26):
+    """A vibration channel (sum of mesh-order tones, order: amplitude) and its encoder angle
+    under a speed that rises by ``chirp`` over the window; also the angle function."""
+    t = np.arange(n) / fs
+    w0 = 2 * np.pi * rpm / 60
+
+    def angle(t):
+        return 0.3 + w0 * (t + 0.5 * chirp * t ** 2 / (n / fs))
+    phi = angle(t)
+    vib = sum(a * np.cos(k * phi + 0.1 * k) for k, a in harmonics.items())
+    return np.stack([vib, np.mod(phi, 2 * np.pi)])[None].astype(np.float32), phi
+
+
+def test_band_limited_order_tracking_is_exact_where_linear_interpolation_is_not():
+    # mesh harmonics 1 to 9 of a 26-tooth pinion at 1000 rpm reach 3.9 kHz of a 20 kHz record:
+    # linear interpolation errs by percents there, the Lanczos kernel by about 1e-4
+    from train.models import OrderTracked
+    orders = {26 * k: 1.0 / k for k in range(1, 10)}
+    x, phi = _encoder_window(orders)
+    spr, revs = 1040, 2
+    errors = {}
+    for interp in ("lanczos", "linear"):
+        m = OrderTracked(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN"},
+                         samples_per_rev=spr, revolutions=revs, interpolation=interp)
+        y = m.resample(torch.from_numpy(x))[0, 0].numpy().astype(float)
+        # the grid starts on a sample's angle; recover it from the first point's phase
+        start = phi[m._grid_start] if interp == "lanczos" else phi[0]
+        grid = start + np.arange(spr * revs) * 2 * np.pi / spr
+        exact = sum(a * np.cos(k * grid + 0.1 * k) for k, a in orders.items())
+        errors[interp] = np.sqrt(np.mean((y - exact) ** 2) / np.mean(exact ** 2))
+    assert errors["lanczos"] < 1e-3
+    assert errors["linear"] > 20 * errors["lanczos"]
+
+
+def test_order_tracking_low_passes_instead_of_aliasing():
+    # at 800 rpm a revolution holds 1500 raw samples but only 1040 grid points: a tone at
+    # order 700 (9.3 kHz) lies above the grid's Nyquist order 520 and must not fold back
+    from train.models import OrderTracked
+    x, _ = _encoder_window({26: 1.0, 700: 1.0}, rpm=800.0, chirp=0.0)
+    m = OrderTracked(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN"},
+                     samples_per_rev=1040, revolutions=2)
+    a = np.abs(np.fft.rfft(m.resample(torch.from_numpy(x))[0, 0].numpy()))
+    assert a[52] > 0.9 * 2080 / 2                 # order 26 on bin 26 x 2 revolutions
+    assert a[60:].max() < 1e-2 * a[52]            # no alias of order 700 (at order 340)
+
+
+def test_mesh_residual_removes_the_meshing_and_keeps_a_tooth_fault():
+    from train.models import OrderTracked
+    orders = {26 * k: 1.0 / k for k in range(1, 6)}
+    m = OrderTracked(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN"},
+                     samples_per_rev=1040, revolutions=2, mesh_teeth=26)
+    assert m.inner.features[0].in_channels == 2      # the window and its residual
+    x, phi = _encoder_window(orders)
+    y = m.mesh_residual(m.resample(torch.from_numpy(x)))
+    assert y.shape == (1, 2, 2080)
+    assert torch.sqrt(torch.mean(y[0, 0] ** 2)) == pytest.approx(1.0, rel=1e-4)
+    assert torch.sqrt(torch.mean(y[0, 1] ** 2)) < 5e-4   # regular meshing: nothing left
+    # one tooth per revolution meshing 5 % harder: a burst once per revolution
+    bump = 0.05 * np.exp(-0.5 * ((np.mod(phi, 2 * np.pi) - 2.0) / 0.03) ** 2)
+    x[0, 0] += bump.astype(np.float32) * np.cos(26 * phi).astype(np.float32)
+    r = m.mesh_residual(m.resample(torch.from_numpy(x)))[0, 1].numpy()
+    assert 2e-3 < np.sqrt(np.mean(r ** 2)) < 5e-3     # the burst: 3e-3 of the RMS
+    per_rev = np.abs(r).reshape(2, 1040)
+    assert np.all(np.abs(np.argmax(per_rev, 1) - np.argmax(per_rev[0])) < 20)  # same angle
+    with pytest.raises(ValueError, match="multiple of mesh_teeth"):
+        OrderTracked(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN"},
+                     samples_per_rev=1024, mesh_teeth=26)
+    with pytest.raises(ValueError, match="interpolation"):
+        OrderTracked(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN"},
+                     interpolation="cubic")
+
+
+def test_synchronous_averages_put_each_fault_on_its_own_shaft():
+    # a once-per-revolution burst of the pinion and one of the gear (31 teeth, 26/31 of the
+    # pinion's speed) under a 5 % speed ramp and white noise: each stands out in its own
+    # shaft's residual and is averaged down in the other's
+    from train.models import SynchronousAverages
+    n, fs, rpm = 16384, 20_000.0, 1000.0
+    x, phi = _encoder_window({26 * k: 1.0 / k for k in range(1, 6)}, rpm=rpm, n=n, chirp=0.05)
+    gear_angle = phi * 26 / 31
+
+    def burst(angle, at):
+        return 0.6 * np.exp(-0.5 * ((np.mod(angle, 2 * np.pi) - at) / 0.02) ** 2)
+    noise = np.random.default_rng(0).normal(0, 0.3, n)
+    m = SynchronousAverages(2, {"fault_type": 4, "location": 4},
+                            {"_target_": "train.models.WDCNN", "standardise": False},
+                            pinion_teeth=26, gear_teeth=31, pinion_revolutions=10,
+                            gear_revolutions=9)
+    assert m.pinion_period == 1040 and m.gear_period == 1240
+    assert m.pinion_revolutions_needed == pytest.approx(9 * 31 / 26)
+    energy = {}
+    for shaft, extra in (("none", 0 * phi), ("pinion", burst(phi, 2.0)),
+                         ("gear", burst(gear_angle, 4.0))):
+        xs = x.copy()
+        xs[0, 0] += (extra + noise).astype(np.float32)
+        p, g = m.averages(torch.from_numpy(xs))
+        assert p.shape == (1, 2, 1040) and g.shape == (1, 2, 1240)
+        energy[shaft] = (float(p[0, 1].abs().max()), float(g[0, 1].abs().max()))
+    # peaks of the residuals (units of the window's RMS): noise alone about 0.3, a burst 0.7
+    assert energy["pinion"][0] > 2 * energy["none"][0]
+    assert energy["gear"][1] > 2 * energy["none"][1]
+    assert energy["pinion"][1] < 1.2 * energy["none"][1]   # not on the gear's average
+    assert energy["gear"][0] < 1.2 * energy["none"][0]
+    out = m(torch.from_numpy(x))
+    assert out["fault_type"].shape == (1, 4) and out["location"].shape == (1, 4)
+    with pytest.raises(ValueError, match="pinion_teeth"):
+        SynchronousAverages(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN"},
+                            pinion_teeth="auto", gear_teeth=31)
+
+
 def test_order_spectrum_model_trains_on_an_encoder_dataset(tmp_path):
     from _datasets import TINY_TRAINING, compose_datagen
     from datagen.generate import run as generate
@@ -211,4 +321,41 @@ def test_order_spectrum_model_trains_on_an_encoder_dataset(tmp_path):
     ck = torch.load(tmp_path / "o" / "best.pt", weights_only=True)
     assert ck["mean"][1] == 0.0 and ck["std"][1] == 1.0  # the angle is not normalised
     again = evaluate(tmp_path / "o" / "best.pt", data, "test")
+    assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]
+
+
+def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(tmp_path):
+    from _datasets import TINY_TRAINING, compose_datagen
+    from datagen.generate import run as generate
+    data = tmp_path / "enc.h5"
+    # 1200 rpm, 2048 samples: 2.05 pinion revolutions per window
+    generate(compose_datagen(data, *TINY_TRAINING, "channels=[housing_acceleration,pinion_angle]",
+                             "window_samples=2048", "record_duration=0.15",
+                             "operating.speed_rpm=[1200,1200]"))
+    m = run(train_cfg(data, tmp_path / "r", "model=order_residual_cnn", "data.augment.shift=0",
+                      "trainer.max_epochs=1"))
+    assert 0.0 <= m["test"]["fault_type"]["accuracy"] <= 1.0
+    model, ck = load_checkpoint(tmp_path / "r" / "best.pt")
+    assert model.mesh_teeth == 26 and "mesh_teeth: 26" in ck["config"]
+    assert model.interpolation == "lanczos"
+    # a checkpoint from before band-limited order tracking keeps its linear interpolation
+    ck["config"] = "\n".join(line for line in ck["config"].splitlines()
+                              if not line.strip().startswith("interpolation:"))
+    torch.save(ck, tmp_path / "old.pt")
+    assert load_checkpoint(tmp_path / "old.pt")[0].interpolation == "linear"
+    with pytest.raises(ParameterError, match="pinion has 26 teeth"):
+        run(train_cfg(data, tmp_path / "bad", "model=order_residual_cnn",
+                      "data.augment.shift=0", "model.mesh_teeth=25"))
+    with pytest.raises(ParameterError, match="multiple of mesh_teeth"):
+        run(train_cfg(data, tmp_path / "bad2", "model=order_residual_cnn",
+                      "data.augment.shift=0", "model.samples_per_rev=1024"))
+    # ten pinion revolutions do not fit in 2.05: a clear error before any training
+    with pytest.raises(ParameterError, match="pinion_revolutions=10.*holds only 1.9"):
+        run(train_cfg(data, tmp_path / "bad3", "model=tsa_cnn", "data.augment.shift=0"))
+    m = run(train_cfg(data, tmp_path / "s", "model=tsa_cnn", "data.augment.shift=0",
+                      "model.pinion_revolutions=1", "model.gear_revolutions=1",
+                      "trainer.max_epochs=1"))
+    model, ck = load_checkpoint(tmp_path / "s" / "best.pt")
+    assert (model.pinion_teeth, model.gear_teeth) == (26, 31)
+    again = evaluate(tmp_path / "s" / "best.pt", data, "test")
     assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]

@@ -127,6 +127,10 @@ def load_checkpoint(path, map_location="cpu"):
         raise ParameterError(f"checkpoint {path} was trained on dataset schema "
                              f"{ck.get('schema_version')}, this code reads {SCHEMA_VERSION}")
     cfg = OmegaConf.create(ck["config"])
+    if (cfg.model.get("_target_") == "train.models.OrderTracked"
+            and "interpolation" not in cfg.model):
+        # trained before band-limited order tracking: keep the linear interpolation it learnt on
+        OmegaConf.update(cfg, "model.interpolation", "linear", force_add=True)
     try:
         model = instantiate(cfg.model, in_channels=ck["in_channels"], classes=ck["classes"])
         model.load_state_dict(ck["model_state"])
@@ -190,17 +194,55 @@ def _baseline(path_train, splits_eval, seed):
 
 
 def _check_order_tracking(model, info, speed_range_rpm):
-    """Warn when an order-tracking model asks for more revolutions than the slowest window has."""
-    from .models import OrderTracked
+    """Warn when an order-tracking model asks for more revolutions than the slowest window
+    has (the rest is padded); a synchronous average that would average padding is an error."""
+    from .models import OrderTracked, SynchronousAverages
+    revs = info["samples"] / info["sample_rate"] * float(speed_range_rpm[0]) / 60.0
+    if isinstance(model, SynchronousAverages):
+        # the interpolation kernel's margins cost about 2 x 16 raw samples, a speed that
+        # fluctuates within the window up to 2 %
+        revs *= max(0.0, 1.0 - 40.0 / info["samples"]) * 0.98
+        if revs < model.pinion_revolutions_needed:
+            raise ParameterError(
+                f"model.pinion_revolutions={model.pinion_revolutions} and "
+                f"model.gear_revolutions={model.gear_revolutions} need "
+                f"{model.pinion_revolutions_needed:.2f} pinion revolutions per window, but a "
+                f"window of {info['samples']} samples holds only {revs:.2f} at the slowest "
+                f"speed ({float(speed_range_rpm[0]):g} rpm): lower them or generate longer "
+                f"windows (window_samples, record_duration)")
+        return
     if not isinstance(model, OrderTracked):
         return
-    revs = info["samples"] / info["sample_rate"] * float(speed_range_rpm[0]) / 60.0
     if revs < model.revolutions:
         import warnings
         warnings.warn(f"model.revolutions={model.revolutions}: a window of {info['samples']} "
                       f"samples covers only {revs:.2f} revolutions at the slowest speed "
                       f"({float(speed_range_rpm[0]):g} rpm); the rest is padded", UserWarning,
                       stacklevel=2)
+
+
+def _resolve_teeth(cfg, path) -> None:
+    """``model.mesh_teeth`` / ``model.pinion_teeth`` / ``model.gear_teeth``: ``auto`` becomes the
+    number of teeth of the dataset's gear pair (the encoder is on the pinion); a number given
+    by hand must match it."""
+    keys = {"mesh_teeth": "pinion", "pinion_teeth": "pinion", "gear_teeth": "gear"}
+    wanted = [k for k in keys if cfg.model.get(k) is not None]
+    if not wanted:
+        return
+    import h5py
+    import yaml
+    from datagen.generate import _plain
+    from datagen.sampling import build_pair
+    with h5py.File(path, "r") as f:
+        pair = build_pair(_plain(yaml.safe_load(str(f.attrs["config"]))))
+    for key in wanted:
+        teeth = int(getattr(pair, keys[key]).teeth)
+        given = cfg.model[key]
+        if given == "auto":
+            OmegaConf.update(cfg, f"model.{key}", teeth)
+        elif int(given) != teeth:
+            raise ParameterError(f"model.{key}={given} but the dataset's {keys[key]} has "
+                                 f"{teeth} teeth: use model.{key}=auto")
 
 
 def _speed_range(path) -> list:
@@ -249,7 +291,15 @@ def _run(cfg, ctx) -> dict:
                            fixed_channels=angles)
     val_ds = GearWindows(path, split_indices(path, "val"), mean, std)
     classes = CLASS_COUNTS
-    model = instantiate(cfg.model, in_channels=len(info["channels"]), classes=classes).to(device)
+    _resolve_teeth(cfg, path)
+    try:
+        model = instantiate(cfg.model, in_channels=len(info["channels"]), classes=classes)
+    except Exception as exc:  # Hydra wraps the model's ValueError in an InstantiationException
+        cause = exc.__cause__ if exc.__cause__ is not None else exc
+        if isinstance(cause, ValueError):
+            raise ParameterError(f"model: {cause}") from exc
+        raise
+    model = model.to(device)
     _check_order_tracking(model, info, _speed_range(path))
     weights = {t: float(cfg.trainer.loss_weights.get(t, 0.0)) for t in TASKS}
     model = ctx.wrap(model, find_unused_parameters=min(weights.values()) <= 0)

@@ -1,0 +1,26 @@
+# time-synchronous averages of pinion and gear from a pinion_angle encoder, each with its residual
+# after the tooth-mesh average, and a WDCNN branch for each (train/models.py, SynchronousAverages).
+# Needs long windows with the encoder: channels=[housing_acceleration,pinion_angle],
+# window_samples=16384 record_duration=1.0 (11 pinion revolutions at 800 rpm), and
+# data.augment.shift=0. See docs/training.md.
+_target_: train.models.SynchronousAverages
+_recursive_: false
+angle_channel: -1
+pinion_teeth: auto        # from the dataset's gear pair
+gear_teeth: auto
+samples_per_mesh: 40      # grid points per tooth mesh (1040 per pinion revolution of seed_dynamics)
+pinion_revolutions: 10
+gear_revolutions: 8
+interpolation: lanczos    # band-limited order tracking
+lanczos_taps: 8
+cutoff: 0.8               # low-pass at 0.8 of the lower Nyquist rate (no aliasing)
+random_turn: true         # training: each average turned by a random angle (augmentation)
+inner:                    # its features are used, one copy per branch
+  _target_: train.models.WDCNN
+  first_kernel: 32
+  first_stride: 4
+  width: 32
+  blocks: 4
+  dropout: 0.2
+  standardise: false      # keeps the levels relative to the window's RMS
+  global_pool: avgmax
