@@ -359,3 +359,19 @@ def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(tmp_pat
     assert (model.pinion_teeth, model.gear_teeth) == (26, 31)
     again = evaluate(tmp_path / "s" / "best.pt", data, "test")
     assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]
+
+
+def test_snr_augmentation_adds_noise_at_the_drawn_level(dataset, tmp_path):
+    from train.data import GearWindows, channel_statistics, split_indices
+    idx = split_indices(dataset, "train")
+    mean, std = channel_statistics(dataset, idx)
+    plain = GearWindows(dataset, idx, mean, std)
+    for snr in (0.0, 20.0):
+        aug = GearWindows(dataset, idx, mean, std, augment={"snr_db": [snr, snr]}, seed=3)
+        ratios = []
+        for i in range(4):
+            x, y = plain[i][0].numpy(), aug[i][0].numpy()
+            ratios.append(np.mean((y - x) ** 2) / np.mean(x ** 2))
+        assert np.allclose(ratios, 10 ** (-snr / 10), rtol=0.1)
+    with pytest.raises(ParameterError, match="snr_db"):
+        run(train_cfg(dataset, tmp_path / "bad", "data.augment.snr_db=[20,10]"))

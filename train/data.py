@@ -63,8 +63,11 @@ class GearWindows(Dataset):
     indices : array of window indices
     mean, std : per-channel normalisation (from the training split)
     augment : dict or None
-        ``noise`` (std of added white noise, in normalised units), ``gain`` (max relative gain
-        change), ``shift`` (max circular time shift in samples). Training only.
+        ``noise`` (std of added white noise, in normalised units), ``snr_db`` (``[low, high]``
+        dB: white noise at an SNR drawn uniformly per window, relative to the window's own
+        RMS, which already holds the recorded noise; for domains noisier than the training
+        data), ``gain`` (max relative gain change), ``shift`` (max circular time shift in
+        samples). Training only.
     seed : int
         Seed of the augmentation stream (deterministic per epoch and index).
     fixed_channels : sequence of int
@@ -108,6 +111,11 @@ class GearWindows(Dataset):
             if self.augment.get("noise"):
                 x = np.where(free, x + rng.standard_normal(x.shape).astype(np.float32)
                              * self.augment["noise"], x)
+            if self.augment.get("snr_db") is not None:
+                lo, hi = (float(v) for v in self.augment["snr_db"])
+                level = np.sqrt(np.mean(x ** 2, axis=-1, keepdims=True)) / 10 ** (
+                    rng.uniform(lo, hi) / 20)
+                x = np.where(free, x + rng.standard_normal(x.shape).astype(np.float32) * level, x)
             if self.augment.get("shift"):
                 x = np.roll(x, int(rng.integers(-self.augment["shift"], self.augment["shift"] + 1)),
                             axis=-1)

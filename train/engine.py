@@ -284,6 +284,10 @@ def _run(cfg, ctx) -> dict:
     # an encoder's angle (rad) reaches the model as it is: no normalisation, no noise or gain
     angles = [i for i, name in enumerate(info["channels"]) if name in ANGLE_CHANNELS]
     mean[angles], std[angles] = 0.0, 1.0
+    snr = (augment or {}).get("snr_db")
+    if snr is not None and (len(snr) != 2 or not float(snr[0]) <= float(snr[1])):
+        raise ParameterError(f"data.augment.snr_db must be [low, high] in dB with low <= high, "
+                             f"got {snr}")
     if angles and augment and augment.get("shift"):
         raise ParameterError("data.augment.shift must be 0 with a pinion_angle channel (a "
                              "circular shift breaks the angle): add data.augment.shift=0")

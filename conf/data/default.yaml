@@ -3,6 +3,7 @@ batch_size: 64
 num_workers: 0
 augment:
   noise: 0.05             # std of added white noise (normalised units)
+  snr_db: null            # [low, high] dB: noise at an SNR drawn per window (relative to its RMS)
   gain: 0.1               # max relative gain change
   shift: 256              # max circular shift (samples)
 extra_eval: []            # further datasets evaluated whole, e.g. a rig_shifted file
