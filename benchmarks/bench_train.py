@@ -1,24 +1,50 @@
 """Training and inference speed of the default classifier (issue 6), on CPU and, when present,
-on a GPU. Prints figures in words and, as the last line, one JSON object."""
+on a GPU, and of the order-tracked models (``order_residual_cnn`` on 4096-sample windows,
+``tsa_cnn`` on 16384-sample ones, both with an encoder channel at 1000 rpm) on CPU. Prints
+figures in words and, as the last line, one JSON object."""
 
 from __future__ import annotations
 
 import json
+import math
 import time
+from pathlib import Path
 
 import torch
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
 
 from datagen.schema import CLASS_NAMES
 from train.data import TASKS
 from train.models import WDCNN
 
 
-def measure(device: str, batch: int = 64, samples: int = 4096, steps: int = 20) -> tuple:
+CLASSES = {t: len(CLASS_NAMES[t]) for t in TASKS}
+CONF = Path(__file__).resolve().parents[1] / "conf" / "model"
+
+
+def encoder_model(name: str):
+    """A model of ``conf/model/NAME.yaml`` with the teeth of seed_dynamics filled in."""
+    cfg = OmegaConf.load(CONF / f"{name}.yaml")
+    for key, teeth in (("mesh_teeth", 26), ("pinion_teeth", 26), ("gear_teeth", 31)):
+        if key in cfg:
+            cfg[key] = teeth
+    return instantiate(cfg, in_channels=2, classes=CLASSES)
+
+
+def encoder_windows(batch: int, samples: int, rpm: float = 1000.0, fs: float = 20_000.0):
+    t = torch.arange(samples, dtype=torch.float64) / fs
+    angle = torch.remainder(2 * math.pi * rpm / 60 * t, 2 * math.pi).to(torch.float32)
+    return torch.cat([torch.randn(batch, 1, samples), angle.expand(batch, 1, -1)], dim=1)
+
+
+def measure(device: str, batch: int = 64, samples: int = 4096, steps: int = 20, model=None,
+            x=None) -> tuple:
     torch.manual_seed(0)
-    model = WDCNN(1, {t: len(CLASS_NAMES[t]) for t in TASKS}).to(device)
+    model = (model or WDCNN(1, CLASSES)).to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
-    x = torch.randn(batch, 1, samples, device=device)
-    y = {t: torch.zeros(batch, dtype=torch.long, device=device) for t in TASKS}
+    x = (torch.randn(batch, 1, samples) if x is None else x).to(device)
+    y = {t: torch.zeros(x.shape[0], dtype=torch.long, device=device) for t in TASKS}
     loss_fn = torch.nn.CrossEntropyLoss()
 
     def step():
@@ -60,6 +86,14 @@ def main():
               "inference windows/s")
         figures.update(gpu_train_windows_per_second=round(train, 1),
                        gpu_inference_windows_per_second=round(infer, 1))
+    for name, samples, key in (("order_residual_cnn", 4096, "order_residual"),
+                               ("tsa_cnn", 16384, "tsa")):
+        train, infer = measure("cpu", model=encoder_model(name), steps=5,
+                               x=encoder_windows(64, samples))
+        print(f"{name}, {samples}-sample windows with an encoder channel, batch 64, CPU: "
+              f"{train:.0f} training and {infer:.0f} inference windows/s")
+        figures.update({f"{key}_train_windows_per_second": round(train, 1),
+                        f"{key}_inference_windows_per_second": round(infer, 1)})
     print(json.dumps(figures))
 
 
