@@ -184,12 +184,19 @@ def plot(d: dict, path) -> None:
 
 def _compose(overrides):
     from hydra import compose, initialize_config_dir
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from gearsim import ParameterError
 
     from .config import register
     register()
     conf = Path(__file__).resolve().parents[1] / "conf"
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        return compose(config_name="datagen", overrides=list(overrides))
+        try:
+            return compose(config_name="datagen", overrides=list(overrides))
+        except (HydraException, OmegaConfBaseException) as exc:
+            raise ParameterError(f"config: {str(exc).splitlines()[0]}") from None
 
 
 @exit_on_parameter_error

@@ -1,4 +1,5 @@
 import errno
+import json
 import os
 import signal
 import subprocess
@@ -261,3 +262,20 @@ def test_detection_index_scales_with_snr_and_severity():
     assert rows[-1]["windows"] == 12 and 0 <= rows[-1]["oracle_error"] < 0.5
     clean = _detectability("domain=clean")
     assert np.all(np.isinf(clean["d_prime"]))
+
+
+def test_detectability_cli_reports_and_refuses_typos(tmp_path, capsys):
+    from datagen.detectability import main
+    args = ["n_instances=3", "windows_per_instance=1", "window_samples=1024",
+            "record_duration=0.08", "transient=0.02", "domain.adc_bits=null",
+            "scenario.fault_type_probabilities={healthy: 0.0, crack: 1.0, spall: 0.0, "
+            "crack_spall: 0.0}"]
+    assert main([*args, "--json", str(tmp_path / "rows.json"), "--plot",
+                 str(tmp_path / "d.png")]) == 0
+    out = capsys.readouterr().out
+    assert "| crack |" in out and (tmp_path / "d.png").stat().st_size > 0
+    rows = json.loads((tmp_path / "rows.json").read_text())["rows"]
+    assert rows[-1]["windows"] == 3
+    with pytest.raises(SystemExit) as e:
+        main(["domian=rig"])
+    assert e.value.code == 2 and "domian" in capsys.readouterr().err
