@@ -213,17 +213,15 @@ def _encoder_window(harmonics, rpm=1000.0, n=4096, fs=20_000.0, chirp=0.15, teet
 def test_band_limited_order_tracking_is_exact_where_linear_interpolation_is_not():
     # mesh harmonics 1 to 9 of a 26-tooth pinion at 1000 rpm reach 3.9 kHz of a 20 kHz record:
     # linear interpolation errs by percents there, the Lanczos kernel by about 1e-4
-    from train.models import OrderTracked
+    from train.models import order_track
     orders = {26 * k: 1.0 / k for k in range(1, 10)}
     x, phi = _encoder_window(orders)
     spr, revs = 1040, 2
     errors = {}
     for interp in ("lanczos", "linear"):
-        m = OrderTracked(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN"},
-                         samples_per_rev=spr, revolutions=revs, interpolation=interp)
-        y = m.resample(torch.from_numpy(x))[0, 0].numpy().astype(float)
-        # the grid starts on a sample's angle; recover it from the first point's phase
-        start = phi[m._grid_start] if interp == "lanczos" else phi[0]
+        y, first = order_track(torch.from_numpy(x), -1, spr, spr * revs, interp)
+        y = y[0, 0].numpy().astype(float)
+        start = phi[first]             # the grid starts on the angle of raw sample `first`
         grid = start + np.arange(spr * revs) * 2 * np.pi / spr
         exact = sum(a * np.cos(k * grid + 0.1 * k) for k, a in orders.items())
         errors[interp] = np.sqrt(np.mean((y - exact) ** 2) / np.mean(exact ** 2))

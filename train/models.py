@@ -302,7 +302,7 @@ class OrderTracked(nn.Module):
     def resample(self, x):
         """Vibration channels at equal angle steps: (batch, channels - 1, revolutions x spr),
         by :func:`order_track`."""
-        y, self._grid_start = order_track(
+        y, _ = order_track(
             x, self.angle_channel, self.samples_per_rev, self.revolutions * self.samples_per_rev,
             self.interpolation, self.lanczos_taps, self.cutoff)
         if self.average:
