@@ -230,11 +230,9 @@ def _resolve_teeth(cfg, path) -> None:
     if not wanted:
         return
     import h5py
-    import yaml
-    from datagen.generate import _plain
-    from datagen.sampling import build_pair
+    from datagen.generate import config_from_yaml
     with h5py.File(path, "r") as f:
-        pair = build_pair(_plain(yaml.safe_load(str(f.attrs["config"]))))
+        pair = config_from_yaml(str(f.attrs["config"])).__dict__["_pair"]
     for key in wanted:
         teeth = int(getattr(pair, keys[key]).teeth)
         given = cfg.model[key]

@@ -8,7 +8,7 @@ import torch
 from torch import nn
 
 __all__ = ["WDCNN", "ResNet1D", "SpectrumCNN", "OrderTracked", "SynchronousAverages",
-           "MultiHead", "standardise", "order_track"]
+           "MultiHead", "standardise", "order_track", "minus_mesh_average"]
 
 
 def standardise(x, eps: float = 1e-8):
@@ -233,6 +233,15 @@ def _lanczos_table(stretch, half: int, lobes: int, rows: int):
     return w / w.sum(-1, keepdim=True)
 
 
+def minus_mesh_average(y, samples_per_mesh: int):
+    """Angle-domain signals (batch, c, n) minus their tooth-mesh synchronous average: the mean
+    over the ``n / samples_per_mesh`` mesh periods, tiled back (the regular meshing signal
+    removed; ``n`` a multiple of ``samples_per_mesh``)."""
+    b, c, n = y.shape
+    periods = y.reshape(b, c, n // samples_per_mesh, samples_per_mesh)
+    return (periods - periods.mean(2, keepdim=True)).reshape(b, c, n)
+
+
 def _check_interpolation(interpolation, lanczos_taps, cutoff):
     if interpolation not in ("lanczos", "linear"):
         raise ValueError(f"interpolation must be 'lanczos' or 'linear', got {interpolation!r}")
@@ -314,9 +323,7 @@ class OrderTracked(nn.Module):
         tooth-mesh synchronous average, interleaved as (batch, 2 c, n)."""
         y = standardise(y)
         b, c, n = y.shape
-        periods = n // (self.samples_per_rev // self.mesh_teeth)
-        regular = y.reshape(b, c, periods, -1).mean(2, keepdim=True)
-        r = (y.reshape(b, c, periods, -1) - regular).reshape(b, c, n)
+        r = minus_mesh_average(y, self.samples_per_rev // self.mesh_teeth)
         return torch.stack([y, r], dim=2).reshape(b, 2 * c, n)
 
     def forward(self, x):
@@ -414,9 +421,7 @@ class SynchronousAverages(nn.Module):
     def _average(self, y, period, revolutions, teeth):
         b, c, _ = y.shape
         tsa = y[..., :period * revolutions].reshape(b, c, revolutions, period).mean(2)
-        regular = tsa.reshape(b, c, teeth, self.samples_per_mesh).mean(2, keepdim=True)
-        residual = (tsa.reshape(b, c, teeth, -1) - regular).reshape(b, c, period)
-        return torch.cat([tsa, residual], dim=1)
+        return torch.cat([tsa, minus_mesh_average(tsa, self.samples_per_mesh)], dim=1)
 
     def averages(self, x):
         """Pinion (batch, 2 c, pinion_period) and gear (batch, 2 c, gear_period) inputs:
