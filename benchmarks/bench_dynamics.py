@@ -16,7 +16,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 import numpy as np  # noqa: E402
 
 import gearsim  # noqa: E402
-from gearsim.dynamics import reference_simulation, simulate_batch  # noqa: E402
+from gearsim.dynamics import _fault_table, reference_simulation, simulate_batch  # noqa: E402
 
 
 def rel_rms(a, b):
@@ -38,6 +38,9 @@ def main(batch=256, duration=0.5):
         configs.append({"faults": faults, "operating": gearsim.Operating(
             speed_rpm=1000.0, load_torque=float(rng.uniform(20, 40)))})
     simulate_batch(pair, configs[:2], duration=0.01)  # compile / load the kernel
+    # every timed run computes its fault tables: none is left from an earlier run (within a
+    # batch, configurations with the same fault on another tooth share one, as in use)
+    _fault_table.cache_clear()
     t0 = time.perf_counter()
     simulate_batch(pair, configs, duration=duration)
     wall = time.perf_counter() - t0
@@ -62,6 +65,7 @@ def main(batch=256, duration=0.5):
         speed_rpm=1000.0, load_torque=c["operating"].load_torque,
         speed_fluctuation=((1.0, 0.003, 0.1), (0.1, 0.005, 0.3)),
         load_fluctuation=((1.0, 0.03, 0.2),))} for c in configs]
+    _fault_table.cache_clear()
     t0 = time.perf_counter()
     simulate_batch(pair, rig, duration=duration)
     rate_r = batch * duration / (time.perf_counter() - t0)

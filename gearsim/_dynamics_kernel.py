@@ -59,10 +59,15 @@ def angle_terms(k, x, BS, BC, TS, TC, ORD, AMP, n_sp, n_ld, n_te, c):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def deriv(s, k, omega, domega, t_g, e, de, c, out, nh, hw, hz, hinv):
+def deriv(s, k, damping, omega, inv, domega, t_g, e, de, c, out, nh, hk, hc, hinv):
     """d state / d phi of one sample; c holds the sample's constants. Returns (delta, F).
 
-    omega, domega (d omega / d phi), t_g, e and de (de/dt) come from :func:`angle_terms`.
+    k is the mesh stiffness (N/m) and damping = c_m = damping_factor sqrt(k) the mesh damping
+    (N s/m) of the stage; omega (rad/s) with inv = 1 / omega, domega (d omega / d phi), t_g, e
+    and de (de/dt) come from :func:`angle_terms`. The housing modes are given by hk = omega_i^2,
+    hc = 2 zeta_i omega_i and hinv = 1 / m_i. The stage's quantities are computed once by the
+    caller and shared by the derivatives that use them (RK4's two midpoint stages, the step's
+    end and the next step's start).
     """
     t_p = c[20] * omega * domega + t_g * c[33]
     f0 = t_p * c[34] + t_g * c[35]
@@ -70,44 +75,45 @@ def deriv(s, k, omega, domega, t_g, e, de, c, out, nh, hw, hz, hinv):
     sa = c[15]
     delta = (s[0] - s[2]) * ca + (s[1] - s[3]) * sa + s[4] - e
     ddelta = (s[5] - s[7]) * ca + (s[6] - s[8]) * sa + s[9] - de
-    force = k * delta + c[36] * math.sqrt(k) * ddelta
+    force = k * delta + damping * ddelta
     if c[29] > 0.5 and (force < 0.0 or delta <= 0.0):
         force = 0.0  # contact loss: no tension in the mesh
-    inv = 1.0 / omega
     fx = force * ca
     fy = force * sa
+    # bearing forces (stiffness and damping) of the pinion and the gear
+    bxp = c[3] * s[0] + c[7] * s[5]
+    byp = c[4] * s[1] + c[8] * s[6]
+    bxg = c[5] * s[2] + c[9] * s[7]
+    byg = c[6] * s[3] + c[10] * s[8]
     out[0] = s[5] * inv
     out[1] = s[6] * inv
     out[2] = s[7] * inv
     out[3] = s[8] * inv
     out[4] = s[9] * inv
-    out[5] = (-c[3] * s[0] - c[7] * s[5] - fx) * c[30] * inv
-    out[6] = (-c[4] * s[1] - c[8] * s[6] - fy) * c[30] * inv
-    out[7] = (-c[5] * s[2] - c[9] * s[7] + fx) * c[31] * inv
-    out[8] = (-c[6] * s[3] - c[10] * s[8] + fy) * c[31] * inv
+    out[5] = (-bxp - fx) * c[30] * inv
+    out[6] = (-byp - fy) * c[30] * inv
+    out[7] = (-bxg + fx) * c[31] * inv
+    out[8] = (-byg + fy) * c[31] * inv
     out[9] = (f0 - force - c[11] * s[9]) * c[32] * inv
     out[10] = inv
     # bearing forces on the sensor axis, weighted by how directly each support reaches the
     # sensor (pinion- and gear-side bearing forces are opposite at low frequency)
-    fs = (c[37] * ((c[3] * s[0] + c[7] * s[5]) * c[27] + (c[4] * s[1] + c[8] * s[6]) * c[28])
-          + c[38] * ((c[5] * s[2] + c[9] * s[7]) * c[27]
-                     + (c[6] * s[3] + c[10] * s[8]) * c[28]))
+    fs = c[37] * (bxp * c[27] + byp * c[28]) + c[38] * (bxg * c[27] + byg * c[28])
     acc = 0.0
     for i in range(nh):
         xh = s[11 + 2 * i]
         vh = s[12 + 2 * i]
         out[11 + 2 * i] = vh * inv
-        a_i = fs * hinv[i] - 2.0 * hz[i] * hw[i] * vh - hw[i] * hw[i] * xh
+        a_i = fs * hinv[i] - hc[i] * vh - hk[i] * xh
         out[12 + 2 * i] = a_i * inv
         acc += a_i
     # the sensor's analogue anti-alias filter: two second-order low-pass sections
     j = 11 + 2 * nh
-    w = c[39]
     y1, v1, y2, v2 = s[j], s[j + 1], s[j + 2], s[j + 3]
     out[j] = v1 * inv
-    out[j + 1] = (w * w * (acc - y1) - 2.0 * c[40] * w * v1) * inv
+    out[j + 1] = (c[42] * (acc - y1) - c[43] * v1) * inv
     out[j + 2] = v2 * inv
-    out[j + 3] = (w * w * (y1 - y2) - 2.0 * c[41] * w * v2) * inv
+    out[j + 3] = (c[42] * (y1 - y2) - c[44] * v2) * inv
     return delta, force
 
 
@@ -118,10 +124,10 @@ def _quadratic(a, m, b, u):
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
+def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
                       row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te,
                       housing, t_out, out_sig, out_state, store_state, X, theta_m, dense, s, t,
-                      sn, k1, k2, k3, k4, dn, si, di, c, hw, hz, hinv, ORD, AMP, BS, BC, TS, TC):
+                      sn, k1, k2, k3, k4, dn, si, di, c, hk, hc, hinv, ORD, AMP, BS, BC, TS, TC):
     """All the steps of sample b, in the work arrays given.
 
     Compiled without numba's reference counting (``_nrt=False``, a numba option since 0.4x):
@@ -139,8 +145,8 @@ def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period,
     for i in range(params.shape[0]):
         c[i] = params[i, b]
     for i in range(nh):
-        hw[i] = housing[0, i, b]
-        hz[i] = housing[1, i, b]
+        hk[i] = housing[0, i, b]
+        hc[i] = housing[1, i, b]
         hinv[i] = housing[2, i, b]
     for q in range(n_terms):
         ORD[q] = orders[q, b]
@@ -185,33 +191,39 @@ def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period,
         if n_local == 0:
             om0, dom0, tg0, e0, de0 = angle_terms(2 * j, 0.0, BS, BC, TS, TC, ORD, AMP,
                                                   n_sp, n_ld, n_te, c)
+            inv0 = 1.0 / om0
         if have_dn and continuous[j]:
             # first stage = the last step's end derivative (the tables give this node's start
             # and end stiffness bitwise equal where no pair enters or leaves contact)
             for i in range(n_state):
                 k1[i] = dn[i]
         else:
-            deriv(s, ka, om0, dom0, tg0, e0, de0, c, k1, nh, hw, hz, hinv)
+            deriv(s, ka, c[36] * math.sqrt(ka), om0, inv0, dom0, tg0, e0, de0, c, k1, nh,
+                  hk, hc, hinv)
         have_dn = False
         om1, dom1, tg1, e1, de1 = angle_terms(2 * j + 1, 0.0, BS, BC, TS, TC, ORD, AMP,
                                               n_sp, n_ld, n_te, c)
+        inv1 = 1.0 / om1
+        cm = c[36] * math.sqrt(km)
         for i in range(n_state):
             t[i] = s[i] + 0.5 * h * k1[i]
-        deriv(t, km, om1, dom1, tg1, e1, de1, c, k2, nh, hw, hz, hinv)
+        deriv(t, km, cm, om1, inv1, dom1, tg1, e1, de1, c, k2, nh, hk, hc, hinv)
         for i in range(n_state):
             t[i] = s[i] + 0.5 * h * k2[i]
-        deriv(t, km, om1, dom1, tg1, e1, de1, c, k3, nh, hw, hz, hinv)
+        deriv(t, km, cm, om1, inv1, dom1, tg1, e1, de1, c, k3, nh, hk, hc, hinv)
         om2, dom2, tg2, e2, de2 = angle_terms(2 * j + 2, 0.0, BS, BC, TS, TC, ORD, AMP,
                                               n_sp, n_ld, n_te, c)
+        inv2 = 1.0 / om2
+        cb = c[36] * math.sqrt(kb)
         for i in range(n_state):
             t[i] = s[i] + h * k3[i]
-        deriv(t, kb, om2, dom2, tg2, e2, de2, c, k4, nh, hw, hz, hinv)
+        deriv(t, kb, cb, om2, inv2, dom2, tg2, e2, de2, c, k4, nh, hk, hc, hinv)
         for i in range(n_state):
             sn[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         t0 = s[10]
         t1 = sn[10]
         if t_out[j_out] < t1:
-            deriv(sn, kb, om2, dom2, tg2, e2, de2, c, dn, nh, hw, hz, hinv)
+            deriv(sn, kb, cb, om2, inv2, dom2, tg2, e2, de2, c, dn, nh, hk, hc, hinv)
             have_dn = True
         while j_out < n_out and t_out[j_out] < t1:
             if t_out[j_out] < t0:
@@ -244,12 +256,12 @@ def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period,
                 tgi = _quadratic(tg0, tg1, tg2, u)
                 ei = _quadratic(e0, e1, e2, u)
                 dei = _quadratic(de0, de1, de2, u)
-                delta, force = deriv(si, ki, omi, domi, tgi, ei, dei, c, di, nh, hw,
-                                     hz, hinv)
+                delta, force = deriv(si, ki, c[36] * math.sqrt(ki), omi, 1.0 / omi, domi, tgi,
+                                     ei, dei, c, di, nh, hk, hc, hinv)
                 for i in range(N_MECH):
-                    out_state[b, j_out, i] = si[i]
+                    out_state[ob, i, j_out] = si[i]
                 for i in range(5):
-                    out_state[b, j_out, N_MECH + i] = di[5 + i] * omi
+                    out_state[ob, N_MECH + i, j_out] = di[5 + i] * omi
                 y_sensor = si[13 + 2 * nh]
             else:
                 # only delta, its rate and the sensor: the same arithmetic as deriv's
@@ -269,21 +281,25 @@ def _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period,
                 force = ki * delta + c[36] * math.sqrt(ki) * ddelta
                 if c[29] > 0.5 and (force < 0.0 or delta <= 0.0):
                     force = 0.0
-            out_sig[b, j_out, 0] = delta
-            out_sig[b, j_out, 1] = force
-            out_sig[b, j_out, 2] = y_sensor
-            out_sig[b, j_out, 3] = cyc * theta_m + X[2 * j] + u * h  # pinion shaft angle
+            out_sig[ob, 0, j_out] = delta
+            out_sig[ob, 1, j_out] = force
+            out_sig[ob, 2, j_out] = y_sensor
+            out_sig[ob, 3, j_out] = cyc * theta_m + X[2 * j] + u * h  # pinion shaft angle
             j_out += 1
         for i in range(n_state):
             s[i] = sn[i]
         om0, dom0, tg0, e0, de0 = om2, dom2, tg2, e2, de2  # end of step = next start
+        inv0 = inv2
 
 
 @nb.njit(cache=True, error_model="numpy")
 def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start, row_of_cycle, dk,
         params, orders, amplitudes, phases, n_sp, n_ld, n_te, housing, t_out, out_sig,
-        out_state, store_state):
-    """Integrate the batch; fill out_sig (B, n_out, 4) = (delta, force, housing acc, angle).
+        out_state, store_state, first):
+    """Integrate samples first to first + len(out_sig) of the batch; fill out_sig
+    (samples, 4, n_out) with delta, force, housing acceleration and angle, and out_state
+    (samples, 15, n_out) where ``store_state`` (channel-major: each channel's samples
+    contiguous).
 
     Step n of sample b is the grid step n0[b] + n: mesh cycle (n0+n) // n_m, node
     (n0+n) % n_m of size hs[node]; the stiffness comes from the healthy table plus, for
@@ -322,8 +338,8 @@ def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start
     si = np.empty(n_state)
     di = np.empty(n_state)
     c = np.empty(params.shape[0])
-    hw = np.empty(nh)
-    hz = np.empty(nh)
+    hk = np.empty(nh)
+    hc = np.empty(nh)
     hinv = np.empty(nh)
     ORD = np.empty(n_terms)
     AMP = np.empty(n_terms)
@@ -331,50 +347,44 @@ def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start
     BC = np.empty(n_terms)
     TS = np.empty((n_k, n_terms))  # stage offset first: one stage reads one row
     TC = np.empty((n_k, n_terms))
-    for b in range(B):
-        _integrate_sample(b, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
+    for b in range(first, min(first + out_sig.shape[0], B)):
+        _integrate_sample(b, b - first, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
                           row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te,
                           housing, t_out, out_sig, out_state, store_state, X, theta_m, dense, s,
-                          t, sn, k1, k2, k3, k4, dn, si, di, c, hw, hz, hinv, ORD, AMP, BS, BC,
+                          t, sn, k1, k2, k3, k4, dn, si, di, c, hk, hc, hinv, ORD, AMP, BS, BC,
                           TS, TC)
     return out_sig
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
-def decimate(x, h, factor, first, out):
-    """FIR-filter x (B, n, C) with the odd-length taps h and keep every factor-th sample.
+@nb.njit(cache=True, error_model="numpy", fastmath={"reassoc"}, _nrt=False)
+def decimate(x, h, factor, first, filtered, out):
+    """FIR-filter the channels where ``filtered`` of x (B, C, n) and keep every factor-th
+    sample.
 
-    out[b, m] = sum_k h[k] x[b, (first + m) factor + k - len(h) // 2] (zero outside the
-    signal), for m < out.shape[1]: only the samples kept are computed.
+    out[b, c, m] = sum_k h[k] x[b, c, (first + m) factor + k - len(h) // 2] (zero outside the
+    signal), for m < out.shape[2]: only the samples kept are computed, each a contiguous dot
+    product (summed in vector lanes: ``reassoc``, a change of the last bits only). The other
+    channels are sampled, out[b, c, m] = x[b, c, (first + m) factor].
     """
-    B, n, C = x.shape
+    B, C, n = x.shape
     half = h.size // 2
     for b in range(B):
-        for m in range(out.shape[1]):
-            centre = (first + m) * factor
-            k0 = max(0, half - centre)
-            k1 = min(h.size, n + half - centre)
-            c = 0
-            while c + 4 <= C:  # four independent sums at a time (instruction-level parallelism)
-                a0 = 0.0
-                a1 = 0.0
-                a2 = 0.0
-                a3 = 0.0
-                for k in range(k0, k1):
-                    hk = h[k]
-                    i = centre + k - half
-                    a0 += hk * x[b, i, c]
-                    a1 += hk * x[b, i, c + 1]
-                    a2 += hk * x[b, i, c + 2]
-                    a3 += hk * x[b, i, c + 3]
-                out[b, m, c] = a0
-                out[b, m, c + 1] = a1
-                out[b, m, c + 2] = a2
-                out[b, m, c + 3] = a3
-                c += 4
-            while c < C:
-                a0 = 0.0
-                for k in range(k0, k1):
-                    a0 += h[k] * x[b, centre + k - half, c]
-                out[b, m, c] = a0
-                c += 1
+        for c in range(C):
+            xc = x[b, c]
+            if not filtered[c]:
+                for m in range(out.shape[2]):
+                    out[b, c, m] = xc[(first + m) * factor]
+                continue
+            for m in range(out.shape[2]):
+                centre = (first + m) * factor
+                acc = 0.0
+                if centre >= half and centre + half < n:
+                    # inside the signal: a slice indexed from 0, which LLVM vectorises (an
+                    # index it cannot prove non-negative gets numba's wrap-around test, 5x slower)
+                    window = xc[centre - half:centre + half + 1]
+                    for k in range(h.size):
+                        acc += h[k] * window[k]
+                else:
+                    for k in range(max(0, half - centre), min(h.size, n + half - centre)):
+                        acc += h[k] * xc[centre + k - half]
+                out[b, c, m] = acc

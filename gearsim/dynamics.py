@@ -289,7 +289,9 @@ _P = {name: i for i, name in enumerate([
     "xi", "m_red", "cos_a", "sin_a", "r_bp", "r_bg", "I_p", "I_g", "J_eq", "omega0", "torque_g",
     "e0", "er", "ephase", "z_p", "sensor_c", "sensor_s", "contact_loss", "inv_m_p", "inv_m_g",
     "inv_m_e", "ratio", "f0_p", "f0_g", "damping_factor", "weight_p", "weight_g",
-    "aa_omega", "aa_zeta1", "aa_zeta2"])}
+    "aa_omega", "aa_zeta1", "aa_zeta2",
+    # derived, so that the kernel multiplies by one constant: aa_omega^2, 2 aa_zeta aa_omega
+    "aa_omega2", "aa_damping1", "aa_damping2"])}
 N_FIXED = len(_P)
 N_MECH = 10  # x_p, y_p, x_g, y_g, q and their velocities
 
@@ -572,6 +574,52 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     return out.reshape(cycles.size, n, 3)
 
 
+def _normalised_faults(faults):
+    """Faults on one member moved to start at tooth 0, and the tooth shift d undone by reading
+    their table d cycles later (``_fault_table``).
+
+    Healthy teeth are all alike, so the stiffness of mesh cycle c with faults on teeth
+    t_i equals that of cycle c - d with the faults on t_i - d. Faults on both members keep
+    their teeth (a common shift would have to be one of both tooth counts at once)."""
+    if len({f.member for f in faults}) != 1:
+        return tuple(faults), 0
+    shift = min(f.tooth for f in faults)
+    return tuple(dataclasses.replace(f, tooth=f.tooth - shift) for f in faults), shift
+
+
+@functools.lru_cache(maxsize=256)
+def _fault_table(pair, faults, body, steps_per_mesh):
+    """Stiffness differences of a faulty configuration over one fault period (N/m).
+
+    Returns ``row_of`` (period,): per mesh cycle its row of ``diff`` or -1 (healthy), and
+    ``diff`` (rows, steps, 3): faulty minus healthy stage stiffness of those cycles. Cached:
+    configurations with the same faults (several speeds or loads of one fault, or the same
+    fault on another tooth, see :func:`_normalised_faults`) share one evaluation.
+    """
+    from .mesh import fault_period_cycles
+    nodes, theta_m = _angle_grid(pair, steps_per_mesh)
+    continuous = _continuous_nodes(pair, nodes)
+    k_h = _healthy_stage_table(pair, body, steps_per_mesh)
+    P = fault_period_cycles(pair, {f.member for f in faults})
+    cyc = _fault_cycles(pair, faults, P)
+    # a cycle's stiffness depends only on which faulty teeth are in contact in which pair:
+    # one table per distinct combination (a pinion and a gear fault touch ~100 cycles of
+    # their hunting period, in a handful of combinations)
+    signature = _cycle_signatures(pair, faults, cyc)
+    _, first, which = np.unique(signature, axis=0, return_index=True, return_inverse=True)
+    diff = _join_continuous(_stage_stiffness_interpolated(
+        pair, faults, body, nodes, theta_m, cyc[first], float(k_h.max())),
+        continuous) - k_h[None]
+    affected = np.any(np.abs(diff) > 1e-12 * k_h.max(), axis=(1, 2))
+    rows = np.where(affected, np.cumsum(affected) - 1, -1)
+    row_of = np.full(P, -1, dtype=np.int64)
+    row_of[cyc] = rows[np.ravel(which)]
+    diff = np.ascontiguousarray(diff[affected])
+    row_of.flags.writeable = False
+    diff.flags.writeable = False
+    return row_of, diff
+
+
 def _cycle_signatures(pair, faults, cycles):
     """Per mesh cycle, the faulty pinion and gear tooth (or -1) of each pair in contact.
 
@@ -715,6 +763,10 @@ def _param_vector(pair: GearPair, op: Operating, par: DynamicParameters, sample_
     # 4th-order Butterworth low-pass as two sections (damping ratios cos(pi/8), cos(3 pi/8))
     v[_P["aa_omega"]] = 2 * math.pi * par.housing.anti_alias_cutoff * sample_rate
     v[_P["aa_zeta1"]], v[_P["aa_zeta2"]] = math.cos(3 * math.pi / 8), math.cos(math.pi / 8)
+    w = v[_P["aa_omega"]]
+    v[_P["aa_omega2"]] = w * w
+    v[_P["aa_damping1"]] = 2.0 * v[_P["aa_zeta1"]] * w
+    v[_P["aa_damping2"]] = 2.0 * v[_P["aa_zeta2"]] * w
     for k, val in vals.items():
         v[_P[k]] = val
     return v
@@ -817,26 +869,19 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
         if not faults:
             continue
         from .faults import faults_from_list
-        from .mesh import fault_period_cycles
-        faults = faults_from_list(faults)
-        P = fault_period_cycles(pair, {f.member for f in faults})
-        cyc = _fault_cycles(pair, faults, P)
-        # a cycle's stiffness depends only on which faulty teeth are in contact in which pair:
-        # one table per distinct combination (a pinion and a gear fault touch ~100 cycles of
-        # their hunting period, in a handful of combinations)
-        signature = _cycle_signatures(pair, faults, cyc)
-        _, first, which = np.unique(signature, axis=0, return_index=True, return_inverse=True)
-        diff = _join_continuous(_stage_stiffness_interpolated(
-            pair, faults, body, nodes, theta_m, cyc[first], float(k_h.max())),
-            continuous) - k_h[None]
-        affected = np.any(np.abs(diff) > 1e-12 * k_h.max(), axis=(1, 2))
-        rows = np.where(affected, len(dk_rows) + np.cumsum(affected) - 1, -1)
-        row_of = np.full(P, -1, dtype=np.int64)
-        row_of[cyc] = rows[np.ravel(which)]
-        dk_rows.extend(diff[affected])
-        period[b] = P
+        faults, shift = _normalised_faults(faults_from_list(faults))
+        try:
+            hash(faults)
+        except TypeError:  # a fault given by an array or a function: not cached
+            row_of, diff = _fault_table.__wrapped__(pair, faults, body, steps_per_mesh)
+        else:
+            row_of, diff = _fault_table(pair, faults, body, steps_per_mesh)
+        period[b] = row_of.size
         row_start[b] = sum(len(r) for r in rows_all)
-        rows_all.append(row_of)
+        # the cycle of the table's faults c - shift is cycle c of this configuration's
+        rows_all.append(np.where(row_of >= 0, row_of + len(dk_rows), -1)[
+            (np.arange(row_of.size) - shift) % row_of.size])
+        dk_rows.extend(diff)
     row_of_cycle = np.concatenate(rows_all) if rows_all else np.zeros(1, dtype=np.int64)
     dk = np.stack(dk_rows) if dk_rows else np.zeros((1, n_m, 3))
 
@@ -847,7 +892,10 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
                         for p in pars])
     # kernel layout: the batch is the last, contiguous axis
     params_k = np.ascontiguousarray(params.T)
+    # per housing mode: omega_i^2, 2 zeta_i omega_i, 1 / m_i
     housing_k = np.ascontiguousarray(housing.transpose(2, 1, 0))
+    housing_k[1] = 2.0 * housing_k[1] * housing_k[0]
+    housing_k[0] = housing_k[0] * housing_k[0]
     housing_k[2] = 1.0 / housing_k[2]
     n_sp = max(len(op.speed_fluctuation) for op in ops)
     n_ld = max(len(op.load_fluctuation) for op in ops)
@@ -886,25 +934,37 @@ def _decimation_filter(factor: int) -> np.ndarray:
     half = 10 * factor
     m = np.arange(2 * half + 1) - half
     h = np.sinc(m / factor) / factor * np.kaiser(2 * half + 1, 5.0)
+    h[(m % factor == 0) & (m != 0)] = 0.0  # sinc's zeros (np.sinc leaves ~1e-17 there)
     return h / h.sum()
 
 
-def _decimate(x, factor: int, first: int, count: int) -> np.ndarray:
-    """Samples ``first`` to ``first + count`` of ``x`` (batch, n, channels) decimated along
-    axis 1.
+def _decimate(x, factor: int, first: int, count: int, sampled=(), out=None) -> np.ndarray:
+    """Samples ``first`` to ``first + count`` of ``x`` (batch, channels, n) decimated along
+    the last axis.
 
-    The same zero-phase FIR as ``scipy.signal.resample_poly(x, 1, factor, axis=1)`` (zero
+    The same zero-phase FIR as ``scipy.signal.resample_poly(x, 1, factor, axis=-1)`` (zero
     padding at the ends), evaluated only at the output samples wanted, in the compiled kernel
     module (which spares each dataset worker the import of scipy.signal, about 2 s, and is
-    about twice as fast as the same filter through numpy).
+    several times as fast as the same filter through numpy). The channels in ``sampled`` are
+    not filtered but read at the output instants (the shaft angle: an encoder reads the angle at
+    the sampling instant). ``out`` (batch, channels, count), if given, receives the result.
     """
-    if (first + count - 1) * factor >= x.shape[1]:
+    if (first + count - 1) * factor >= x.shape[2]:
         raise ValueError("decimation range beyond the signal")
     from ._dynamics_kernel import decimate
     x = np.ascontiguousarray(x, dtype=float)
-    out = np.empty((x.shape[0], count, x.shape[2]))
-    decimate(x, _decimation_filter(factor), factor, first, out)
+    if out is None:
+        out = np.empty((x.shape[0], x.shape[1], count))
+    filtered = np.ones(x.shape[1], dtype=np.bool_)
+    filtered[list(sampled)] = False
+    decimate(x, _decimation_filter(factor), factor, first, filtered, out)
     return out
+
+
+KERNEL_CHUNK_BYTES = 4 << 20
+"""Size of the kernel's internal-rate output per call of :func:`simulate_batch`'s chunked loop
+(bytes): small enough to stay in the processor's last-level cache until it is decimated (one
+256-configuration batch at 80 kHz internal rate would otherwise write and read 330 MB)."""
 
 
 def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: float = 1.0,
@@ -960,28 +1020,43 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
                     max(transient - margin, 0.0) if oversample > 1 else transient, substeps,
                     body, anti_alias_rate=sample_rate, grid_speed_range=grid_speed_range)
     B, n_out = prep["state0"].shape[0], prep["t_out"].size
-    out_sig = np.zeros((B, n_out, 4))
-    out_state = np.zeros((B, n_out, N_MECH + 5) if store_state else (1, 1, 1))
-    _, run = _kernel()
-    run(prep["state0"], prep["n0"], prep["nodes"], prep["hs"], prep["continuous"],
-        prep["n_steps"], prep["k_h"],
-        prep["period"], prep["row_start"], prep["row_of_cycle"], prep["dk"], prep["params"],
-        *prep["terms"], prep["n_sp"], prep["n_ld"], prep["n_te"], prep["housing"],
-        prep["t_out"], out_sig, out_state, store_state)
     n_final = int(round(duration * sample_rate))
     t_final = np.arange(n_final) / sample_rate
-    if oversample > 1:
+    _, run = _kernel()
+    n_state_out = N_MECH + 5
+    # channel-major arrays (batch, channel, time): each channel's samples contiguous
+    if oversample > 1:  # in chunks of the batch, each decimated while it is in the cache
+        chunk = max(1, KERNEL_CHUNK_BYTES // (8 * n_out * (4 + store_state * n_state_out)))
         skip = int(round((transient - prep["transient"]) * sample_rate))
-        out_sig = _decimate(out_sig, oversample, skip, n_final)
-        if store_state:
-            out_state = _decimate(out_state, oversample, skip, n_final)
-    out = {"time": t_final, "dte": out_sig[:, :, 0],
-           "mesh_force": out_sig[:, :, 1], "housing_acceleration": out_sig[:, :, 2],
-           "pinion_angle": out_sig[:, :, 3],
+        sig = np.empty((B, 4, n_final))
+        state = np.empty((B, n_state_out, n_final) if store_state else (1, 1, 1))
+        buf_sig = np.zeros((min(chunk, B), 4, n_out))
+        buf_state = np.zeros((min(chunk, B), n_state_out, n_out) if store_state else (1, 1, 1))
+    else:
+        chunk = B
+        sig = buf_sig = np.zeros((B, 4, n_out))
+        state = buf_state = np.zeros((B, n_state_out, n_out) if store_state else (1, 1, 1))
+    for first in range(0, B, chunk):
+        m = min(chunk, B - first)
+        run(prep["state0"], prep["n0"], prep["nodes"], prep["hs"], prep["continuous"],
+            prep["n_steps"], prep["k_h"],
+            prep["period"], prep["row_start"], prep["row_of_cycle"], prep["dk"], prep["params"],
+            *prep["terms"], prep["n_sp"], prep["n_ld"], prep["n_te"], prep["housing"],
+            prep["t_out"], buf_sig[:m], buf_state[:m] if store_state else buf_state,
+            store_state, first)
+        if oversample > 1:
+            _decimate(buf_sig[:m], oversample, skip, n_final, sampled=(3,),
+                      out=sig[first:first + m])
+            if store_state:
+                _decimate(buf_state[:m], oversample, skip, n_final, out=state[first:first + m])
+    out_sig = sig
+    out = {"time": t_final, "dte": out_sig[:, 0],
+           "mesh_force": out_sig[:, 1], "housing_acceleration": out_sig[:, 2],
+           "pinion_angle": out_sig[:, 3],
            "steps_per_mesh": prep["steps_per_mesh"], "n_steps": prep["n_steps"],
            "operating": prep["ops"], "parameters": prep["pars"]}
     if store_state:
-        out["state"] = out_state
+        out["state"] = state.transpose(0, 2, 1)  # (batch, time, quantity), as documented
     return out
 
 
@@ -1006,8 +1081,8 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
         raise ParameterError("reference_simulation supports constant speed only")
     deriv, _ = _kernel()
     c = np.ascontiguousarray(prep["params"][:, 0])
-    hw, hz, hinv = (np.ascontiguousarray(prep["housing"][i, :, 0]) for i in range(3))
-    nh = hw.size
+    hk, hc, hinv = (np.ascontiguousarray(prep["housing"][i, :, 0]) for i in range(3))
+    nh = hk.size
     nodes, hs, theta_m = prep["nodes"], prep["hs"], prep["theta_m"]
     n_m = nodes.size
     k_h, dk, period = prep["k_h"], prep["dk"], int(prep["period"][0])
@@ -1040,7 +1115,9 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
 
     def rhs(phi, y):
         _, _, tg, e, de = terms_at(phi)
-        deriv(y, stiffness(phi), omega, 0.0, tg, e, de, c, out, nh, hw, hz, hinv)
+        k = stiffness(phi)
+        deriv(y, k, c[36] * math.sqrt(k), omega, 1.0 / omega, 0.0, tg, e, de, c, out, nh, hk,
+              hc, hinv)
         return out.copy()
 
     t_out = prep["t_out"]
@@ -1066,8 +1143,9 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
             raise RuntimeError(f"solve_ivp failed on [{lo}, {hi}]: {sol.message}")
         for phi, yy in zip(sol.t[:-1], sol.y[:, :-1].T):
             _, _, tg, e, de = terms_at(phi)
-            delta, force = deriv(yy, stiffness(phi), omega, 0.0, tg, e, de, c, deriv_out,
-                                 nh, hw, hz, hinv)
+            k = stiffness(phi)
+            delta, force = deriv(yy, k, c[36] * math.sqrt(k), omega, 1.0 / omega, 0.0, tg, e,
+                                 de, c, deriv_out, nh, hk, hc, hinv)
             res_dte.append(delta)
             res_force.append(force)
             res_acc.append(float(yy[13 + 2 * nh]))

@@ -69,19 +69,20 @@ def test_reduced_model_keeps_the_six_dof_frequencies(pair):
     c = _param_vector(undamped, op, par, FS)
     deriv, _ = _kernel()
     nh = 3
-    hw, hz, hinv = np.ones(nh), np.zeros(nh), np.zeros(nh)
+    hk, hc, hinv = np.ones(nh), np.zeros(nh), np.zeros(nh)  # omega_i^2, 2 zeta_i omega_i, 1/m_i
     n = 11 + 2 * nh + 4
     s0 = np.zeros(n)
     s0[4] = 1e-6
     omega = op.speed_rpm * 2 * math.pi / 60
     f0 = np.empty(n)
-    deriv(s0, k, omega, 0.0, 30.0, 0.0, 0.0, c, f0, nh, hw, hz, hinv)
+    damping = c[36] * math.sqrt(k)  # zero: no mesh damping
+    deriv(s0, k, damping, omega, 1.0 / omega, 0.0, 30.0, 0.0, 0.0, c, f0, nh, hk, hc, hinv)
     J = np.empty((10, 10))
     for i in range(10):
         s1 = s0.copy()
         s1[i] += 1e-9
         f1 = np.empty(n)
-        deriv(s1, k, omega, 0.0, 30.0, 0.0, 0.0, c, f1, nh, hw, hz, hinv)
+        deriv(s1, k, damping, omega, 1.0 / omega, 0.0, 30.0, 0.0, 0.0, c, f1, nh, hk, hc, hinv)
         J[:, i] = (f1[:10] - f0[:10]) / 1e-9 * omega  # d/dt = omega d/dphi
     freq = np.sort(np.abs(np.linalg.eigvals(J).imag))[::2] / (2 * math.pi)
     full = natural_frequencies(undamped, k)
@@ -281,10 +282,14 @@ def test_decimation_matches_scipy_resample_poly():
 
     from gearsim.dynamics import _decimate
     rng = np.random.default_rng(0)
-    x = rng.standard_normal((3, 400, 5))  # channels in fours and one left over
-    ref = resample_poly(x, 1, 4, axis=1)
+    x = rng.standard_normal((3, 5, 400))  # (batch, channel, time)
+    ref = resample_poly(x, 1, 4, axis=-1)
     ours = _decimate(x, 4, 5, 80)
-    assert np.allclose(ours, ref[:, 5:85], rtol=0, atol=1e-12)
+    assert np.allclose(ours, ref[:, :, 5:85], rtol=0, atol=1e-12)
+    # a sampled channel is read at the output instants, the others still filtered
+    part = _decimate(x, 4, 5, 80, sampled=(1,))
+    assert np.array_equal(part[:, 1], x[:, 1, 20:340:4])
+    assert np.array_equal(part[:, [0, 2, 3, 4]], ours[:, [0, 2, 3, 4]])
     with pytest.raises(ValueError, match="beyond"):
         _decimate(x, 4, 50, 80)
 
