@@ -309,3 +309,35 @@ def test_pinion_angle_output_follows_the_speed(pair):
     rate = np.gradient(f.pinion_angle, f.time)[inner]
     want = 1000 * 2 * math.pi / 60 * (1 + 0.02 * np.sin(f.pinion_angle[inner] + 0.5))
     assert np.max(np.abs(rate - want)) < 1e-3 * want.mean()
+
+
+@pytest.mark.parametrize("member, tooth", [("pinion", 5), ("gear", 7)])
+def test_a_fault_on_another_tooth_is_the_same_fault_later(pair, member, tooth):
+    # healthy teeth are alike: a crack on tooth t seen from t mesh cycles on equals the crack on
+    # tooth 0 seen from the start (the kernel reads the tooth-0 table t cycles later)
+    from gearsim.dynamics import _fault_table
+    _fault_table.cache_clear()
+    theta_m = pair.mesh_angle
+    cfg = [{"faults": [Crack(member, tooth, depth=1.2e-3)], "initial_angle": tooth * theta_m},
+           {"faults": [Crack(member, 0, depth=1.2e-3)]},
+           {"faults": [Crack(member, 0, depth=1.2e-3)], "initial_angle": tooth * theta_m}]
+    r = gearsim.simulate_batch(pair, cfg, duration=0.12, transient=0.01)
+    assert _fault_table.cache_info().misses == 1  # one table for the three
+    scale = np.abs(r["dte"][1]).max()
+    assert np.max(np.abs(r["dte"][0] - r["dte"][1])) < 1e-9 * scale
+    # and the shift is not a no-op: the fault on tooth 0 seen from cycle t is elsewhere
+    assert np.max(np.abs(r["dte"][2] - r["dte"][1])) > 1e-3 * scale
+
+
+def test_chunks_of_the_batch_do_not_change_the_results(pair, monkeypatch):
+    import gearsim.dynamics as dyn
+    cfg = [{"faults": [Crack("pinion", 2, depth=1e-3)]},
+           {"operating": Operating(speed_rpm=900.0)},
+           {"faults": [Spall("gear", 4, center=pair.gear.pitch_radius, length=1e-3,
+                             width=4e-3, depth=3e-4)]}]
+    whole = gearsim.simulate_batch(pair, cfg, duration=0.02, store_state=True)
+    monkeypatch.setattr(dyn, "KERNEL_CHUNK_BYTES", 1)  # one configuration per chunk
+    split = gearsim.simulate_batch(pair, cfg, duration=0.02, store_state=True)
+    for key in ("dte", "mesh_force", "housing_acceleration", "pinion_angle", "state"):
+        assert np.array_equal(whole[key], split[key]), key
+    assert whole["state"].shape == (3, whole["time"].size, 15)
