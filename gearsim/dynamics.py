@@ -587,7 +587,7 @@ def _normalised_faults(faults):
     return tuple(dataclasses.replace(f, tooth=f.tooth - shift) for f in faults), shift
 
 
-@functools.lru_cache(maxsize=256)
+@functools.lru_cache(maxsize=64)  # a table is 20 kB (one member) to 0.5 MB (both members)
 def _fault_table(pair, faults, body, steps_per_mesh):
     """Stiffness differences of a faulty configuration over one fault period (N/m).
 
