@@ -1049,10 +1049,9 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
                       out=sig[first:first + m])
             if store_state:
                 _decimate(buf_state[:m], oversample, skip, n_final, out=state[first:first + m])
-    out_sig = sig
-    out = {"time": t_final, "dte": out_sig[:, 0],
-           "mesh_force": out_sig[:, 1], "housing_acceleration": out_sig[:, 2],
-           "pinion_angle": out_sig[:, 3],
+    out = {"time": t_final, "dte": sig[:, 0],
+           "mesh_force": sig[:, 1], "housing_acceleration": sig[:, 2],
+           "pinion_angle": sig[:, 3],
            "steps_per_mesh": prep["steps_per_mesh"], "n_steps": prep["n_steps"],
            "operating": prep["ops"], "parameters": prep["pars"]}
     if store_state:
