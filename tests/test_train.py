@@ -322,14 +322,22 @@ def test_order_spectrum_model_trains_on_an_encoder_dataset(tmp_path):
     assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]
 
 
-def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(tmp_path):
+@pytest.fixture(scope="module")
+def encoder_dataset(tmp_path_factory):
+    """Housing acceleration and pinion angle, 2048 samples at 1200 rpm: 2.05 pinion
+    revolutions per window."""
     from _datasets import TINY_TRAINING, compose_datagen
     from datagen.generate import run as generate
-    data = tmp_path / "enc.h5"
-    # 1200 rpm, 2048 samples: 2.05 pinion revolutions per window
+    data = tmp_path_factory.mktemp("encoder") / "enc.h5"
     generate(compose_datagen(data, *TINY_TRAINING, "channels=[housing_acceleration,pinion_angle]",
                              "window_samples=2048", "record_duration=0.15",
                              "operating.speed_rpm=[1200,1200]"))
+    return data
+
+
+def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(encoder_dataset,
+                                                                          tmp_path):
+    data = encoder_dataset
     m = run(train_cfg(data, tmp_path / "r", "model=order_residual_cnn", "data.augment.shift=0",
                       "trainer.max_epochs=1"))
     assert 0.0 <= m["test"]["fault_type"]["accuracy"] <= 1.0
@@ -357,6 +365,74 @@ def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(tmp_pat
     assert (model.pinion_teeth, model.gear_teeth) == (26, 31)
     again = evaluate(tmp_path / "s" / "best.pt", data, "test")
     assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]
+
+
+def test_cached_averages_are_those_of_the_augmented_window(encoder_dataset):
+    # the cache's gain, SNR noise and sign applied to the stored averages give exactly what
+    # the model computes from the raw window augmented the same way
+    from train.cache import CachedFrontEnd
+    from train.data import GearWindows, channel_statistics, split_indices
+    from train.models import SynchronousAverages
+    data = encoder_dataset
+    idx = split_indices(data, "train")
+    mean, std = channel_statistics(data, idx)
+    mean[1], std[1] = 0.0, 1.0
+    windows = GearWindows(data, idx, mean, std, fixed_channels=[1])
+    torch.manual_seed(0)
+    model = SynchronousAverages(2, {"fault_type": 4, "severity": 4, "location": 4},
+                                {"_target_": "train.models.WDCNN", "standardise": False},
+                                pinion_teeth=26, gear_teeth=31, pinion_revolutions=1,
+                                gear_revolutions=1).eval()
+    cache = CachedFrontEnd(model, windows, {"snr_db": [5.0, 5.0], "gain": 0.2}, seed=3,
+                           realisations=2)
+    assert len(cache) == len(windows) and cache.realisations == 2
+    draws = set()
+    for epoch in (0, 1):
+        cache.epoch = epoch
+        for i in range(4):
+            gain, sigma, k, sign = cache.draw(i)
+            draws.add((round(gain, 9), k, sign))
+            x = windows[i][0]
+            # SNR 5 dB relative to the window after the gain
+            assert sigma[0] ** 2 == pytest.approx(gain ** 2 * float(x[0].double().pow(2).mean())
+                                                  / 10 ** 0.5, rel=1e-5)
+            noisy = x.clone()
+            noisy[0] = gain * x[0] + sign * float(sigma[0]) * torch.from_numpy(
+                cache.noise(i, x.shape[-1], 1)[k - 1, 0])
+            p, g = model.averages(noisy[None])
+            item, labels = cache[i]
+            assert torch.allclose(item["pinion"], p[0, :1], atol=2e-5)
+            assert torch.allclose(item["gear"], g[0, :1], atol=2e-5)
+            assert labels["fault_type"] == windows[i][1]["fault_type"]
+    assert len(draws) > 4                        # new draws in each epoch
+    plain = CachedFrontEnd(model, windows)       # no augmentation: the window's own averages
+    x = torch.stack([windows[i][0] for i in range(3)])
+    batch = {s: torch.stack([plain[i][0][s] for i in range(3)]) for s in ("pinion", "gear")}
+    with torch.no_grad():
+        a, b = model(x), model(batch)
+    for t in a:
+        assert torch.allclose(a[t], b[t], atol=1e-5)
+    with pytest.raises(ParameterError, match="shift"):
+        CachedFrontEnd(model, windows, {"shift": 16})
+    with pytest.raises(ParameterError, match="noise_realisations"):
+        CachedFrontEnd(model, windows, {"noise": 0.1}, realisations=0)
+
+
+def test_training_on_the_cached_front_end_is_deterministic(encoder_dataset, tmp_path):
+    over = ("model=tsa_cnn", "data.augment.shift=0", "model.pinion_revolutions=1",
+            "model.gear_revolutions=1", "trainer.max_epochs=2", "data.augment.snr_db=[0,20]")
+    a = run(train_cfg(encoder_dataset, tmp_path / "a", *over))
+    b = run(train_cfg(encoder_dataset, tmp_path / "b", *over))
+    assert a["history"] == b["history"]
+    assert a["test"]["fault_type"] == b["test"]["fault_type"]
+    # the uncached path trains the same model on the raw windows
+    c = run(train_cfg(encoder_dataset, tmp_path / "c", *over, "trainer.cache_front_end=false"))
+    assert len(c["history"]) == 2 and c["history"] != a["history"]
+    with pytest.raises(ParameterError, match="no cacheable front end"):
+        run(train_cfg(encoder_dataset, tmp_path / "d", "model=cnn1d", "data.augment.shift=0",
+                      "trainer.cache_front_end=true"))
+    with pytest.raises(ParameterError, match="cache_front_end must be"):
+        run(train_cfg(encoder_dataset, tmp_path / "e", *over, "trainer.cache_front_end=maybe"))
 
 
 def test_snr_augmentation_adds_noise_at_the_drawn_level(dataset, tmp_path):

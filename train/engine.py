@@ -50,6 +50,17 @@ def _loader(ds, batch_size, shuffle, num_workers, seed, sampler=None):
                       persistent_workers=False)
 
 
+def _to(x, device):
+    """A batch (a tensor, or a dict of tensors from a cached front end) on ``device``."""
+    if isinstance(x, dict):
+        return {k: v.to(device) for k, v in x.items()}
+    return x.to(device)
+
+
+def _batch_size(x) -> int:
+    return next(iter(x.values())).shape[0] if isinstance(x, dict) else x.shape[0]
+
+
 def _predict(model, loader, device):
     model.eval()
     preds = {t: [] for t in TASKS}
@@ -57,7 +68,7 @@ def _predict(model, loader, device):
     truth = {t: [] for t in TASKS}
     with torch.no_grad():
         for x, y in loader:
-            out = model(x.to(device))
+            out = model(_to(x, device))
             for t in TASKS:
                 p = torch.softmax(out[t].float(), dim=1).cpu()
                 probs[t].append(p)
@@ -252,6 +263,31 @@ def _speed_range(path) -> list:
     return [float(sp.min()), float(sp.max())]
 
 
+def _cached(cfg, model, train_ds, val_ds, augment, angles, device, ctx):
+    """The training and validation sets through the model's front end, computed once
+    (``trainer.cache_front_end``: ``auto`` where the model has one, ``true``, ``false``);
+    see train/cache.py. Under torchrun every rank builds the whole cache."""
+    from .cache import CachedFrontEnd, supports_cache
+    mode = cfg.trainer.get("cache_front_end", "auto")
+    if mode not in ("auto", True, False):
+        raise ParameterError(f"trainer.cache_front_end must be auto, true or false, got {mode!r}")
+    if mode is False or (mode == "auto" and not supports_cache(model)):
+        return train_ds, val_ds
+    if not supports_cache(model):
+        raise ParameterError(f"trainer.cache_front_end=true but model {cfg.model._target_} has "
+                             "no cacheable front end (only model=tsa_cnn has)")
+    plain = GearWindows(train_ds.path, train_ds.indices, train_ds.mean[:, 0], train_ds.std[:, 0],
+                        fixed_channels=angles)
+    cached_train = CachedFrontEnd(model, plain, augment, cfg.seed,
+                                  cfg.trainer.get("noise_realisations", 4), device=device)
+    cached_val = CachedFrontEnd(model, val_ds, None, cfg.seed, 0, device=device)
+    if ctx.is_main:
+        print(f"front end cached: {len(cached_train)} training and {len(cached_val)} validation "
+              f"windows in {cached_train.build_seconds + cached_val.build_seconds:.1f} s, "
+              f"{(cached_train.nbytes + cached_val.nbytes) / 2 ** 20:.0f} MiB")
+    return cached_train, cached_val
+
+
 def run(cfg) -> dict:
     """Train, evaluate and report; returns the metrics dict (also in metrics.json).
 
@@ -291,7 +327,7 @@ def _run(cfg, ctx) -> dict:
                              "circular shift breaks the angle): add data.augment.shift=0")
     train_ds = GearWindows(path, tr_idx, mean, std, augment=augment, seed=cfg.seed,
                            fixed_channels=angles)
-    val_ds = GearWindows(path, split_indices(path, "val"), mean, std)
+    val_ds = GearWindows(path, split_indices(path, "val"), mean, std, fixed_channels=angles)
     classes = CLASS_COUNTS
     _resolve_teeth(cfg, path)
     try:
@@ -303,6 +339,7 @@ def _run(cfg, ctx) -> dict:
         raise
     model = model.to(device)
     _check_order_tracking(model, info, _speed_range(path))
+    train_ds, val_ds = _cached(cfg, model, train_ds, val_ds, augment, angles, device, ctx)
     weights = {t: float(cfg.trainer.loss_weights.get(t, 0.0)) for t in TASKS}
     model = ctx.wrap(model, find_unused_parameters=min(weights.values()) <= 0)
     optimizer = instantiate(cfg.optim)(params=model.parameters())
@@ -335,15 +372,15 @@ def _run(cfg, ctx) -> dict:
         for x, y in _loader(train_ds, ctx.per_rank_batch(cfg.data.batch_size), True,
                             cfg.data.num_workers, cfg.seed + epoch,
                             ctx.train_sampler(train_ds, cfg.seed, epoch)):
-            x = x.to(device)
+            x = _to(x, device)
             out = model(x)
             loss = sum(weights[t] * loss_fn(out[t], y[t].to(device)) for t in TASKS
                        if weights[t] > 0)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            total += loss.item() * x.shape[0]
-            seen += x.shape[0]
+            total += loss.item() * _batch_size(x)
+            seen += _batch_size(x)
         total, seen = ctx.sum(total, seen)  # over ranks
         t_train += time.perf_counter() - t0
         n_train += len(train_ds)

@@ -418,21 +418,98 @@ class SynchronousAverages(nn.Module):
         return max(self.pinion_revolutions,
                    self.gear_revolutions * self.gear_teeth / self.pinion_teeth)
 
-    def _average(self, y, period, revolutions, teeth):
-        b, c, _ = y.shape
-        tsa = y[..., :period * revolutions].reshape(b, c, revolutions, period).mean(2)
+    def _tsas(self, y):
+        """Pinion and gear synchronous averages of angle-domain signals (..., c, n)."""
+        lead = y.shape[:-1]
+        p = y[..., :self.pinion_period * self.pinion_revolutions].reshape(
+            *lead, self.pinion_revolutions, self.pinion_period).mean(-2)
+        g = y[..., :self.gear_period * self.gear_revolutions].reshape(
+            *lead, self.gear_revolutions, self.gear_period).mean(-2)
+        return p, g
+
+    def _with_residual(self, tsa):
         return torch.cat([tsa, minus_mesh_average(tsa, self.samples_per_mesh)], dim=1)
+
+    def _track(self, x, angle_channel=None):
+        n = max(self.pinion_period * self.pinion_revolutions,
+                self.gear_period * self.gear_revolutions)
+        a = self.angle_channel if angle_channel is None else angle_channel
+        y, _ = order_track(x, a, self.pinion_period, n, self.interpolation,
+                           self.lanczos_taps, self.cutoff)
+        return y
 
     def averages(self, x):
         """Pinion (batch, 2 c, pinion_period) and gear (batch, 2 c, gear_period) inputs:
         each average followed by its residual, in units of the window's RMS."""
-        n = max(self.pinion_period * self.pinion_revolutions,
-                self.gear_period * self.gear_revolutions)
-        y, _ = order_track(x, self.angle_channel, self.pinion_period, n, self.interpolation,
-                           self.lanczos_taps, self.cutoff)
-        y = standardise(y)
-        return (self._average(y, self.pinion_period, self.pinion_revolutions, self.pinion_teeth),
-                self._average(y, self.gear_period, self.gear_revolutions, self.gear_teeth))
+        p, g = self._tsas(standardise(self._track(x)))
+        return self._with_residual(p), self._with_residual(g)
+
+    def front_end(self, x, noise=None):
+        """The part of :meth:`averages` that does not change from epoch to epoch, for training
+        on cached averages (``train/cache.py``).
+
+        Order tracking and averaging are linear in the vibration for a given angle, and the
+        standardisation is an affine map with the window's mean and RMS, so the averages of
+        ``gain x + sigma noise`` follow exactly from the averages and the first and second
+        moments of ``x`` and ``noise`` computed once (:meth:`from_front_end`).
+
+        Parameters
+        ----------
+        x : tensor (batch, channels, n)
+            Windows as the model sees them (normalised vibration, the angle in rad).
+        noise : tensor (batch, realisations, channels - 1, n), optional
+            Noise realisations for the vibration channels, in the same units.
+
+        Returns
+        -------
+        dict of tensors, index 0 of the second axis the window and 1.. the noise realisations
+            ``pinion`` (batch, R, c, pinion_period) and ``gear`` (batch, R, c, gear_period):
+            averages of the tracked signals, not standardised; ``mean`` and ``var``
+            (batch, R, c): their mean and variance over the tracked window; ``cross``
+            (batch, R, c): the covariance of each with the window (``cross[:, 0] = var[:, 0]``).
+        """
+        a = self.angle_channel
+        vib = torch.cat([x[:, :a], x[:, a + 1:]], dim=1)
+        b, c, n = vib.shape
+        parts = [vib[:, None]] if noise is None else [vib[:, None], noise.to(vib.dtype)]
+        stacked = torch.cat(parts, dim=1)                         # (b, R, c, n)
+        r = stacked.shape[1]
+        y = self._track(torch.cat([stacked.reshape(b, r * c, n), x[:, a:a + 1]], dim=1), -1)
+        y = y.reshape(b, r, c, -1)
+        y64 = y.to(torch.float64)
+        mean = y64.mean(-1)
+        centred = y64 - mean[..., None]
+        var = centred.pow(2).mean(-1)
+        cross = (centred * centred[:, :1]).mean(-1)
+        p, g = self._tsas(y)
+        return {"pinion": p, "gear": g, "mean": mean, "var": var, "cross": cross}
+
+    @staticmethod
+    def from_front_end(parts, gain=1.0, sigma=0.0, realisation=1, sign=1.0, eps=1e-8):
+        """Standardised pinion and gear averages of ``gain x + sign sigma noise[realisation]``
+        from the output of :meth:`front_end` for one window (the batch axis dropped).
+
+        ``sigma`` (float or per-channel array) is the noise's standard deviation in the
+        window's units; with ``sigma = 0`` the gain cancels and the result is that of
+        :meth:`averages` on the window. Returns ``{"pinion": (c, P), "gear": (c, G)}``, the
+        input :meth:`forward` takes in place of a window.
+        """
+        sigma = torch.as_tensor(sigma, dtype=torch.float64)
+        k = int(realisation)
+        mean = gain * parts["mean"][0]
+        var = gain ** 2 * parts["var"][0]
+        if bool(torch.any(sigma != 0)):
+            s = sign * sigma
+            mean = mean + s * parts["mean"][k]
+            var = var + s ** 2 * parts["var"][k] + 2 * gain * s * parts["cross"][k]
+        scale = 1.0 / (var.clamp(min=0).sqrt() + eps)
+        out = {}
+        for shaft in ("pinion", "gear"):
+            z = gain * parts[shaft][0].to(torch.float64)
+            if bool(torch.any(sigma != 0)):
+                z = z + s[..., None] * parts[shaft][k]
+            out[shaft] = ((z - mean[..., None]) * scale[..., None]).to(parts[shaft].dtype)
+        return out
 
     @staticmethod
     def _turn(z):
@@ -443,7 +520,12 @@ class SynchronousAverages(nn.Module):
         return torch.gather(z, 2, idx.expand(-1, z.shape[1], -1))
 
     def forward(self, x):
-        p, g = self.averages(x)
+        """Logits per task for windows ``x`` (batch, channels, n), or for standardised
+        averages ``{"pinion": (batch, c, P), "gear": (batch, c, G)}`` (cached training)."""
+        if isinstance(x, dict):
+            p, g = self._with_residual(x["pinion"]), self._with_residual(x["gear"])
+        else:
+            p, g = self.averages(x)
         if self.training and self.random_turn:
             p, g = self._turn(p), self._turn(g)
         return self.heads(torch.cat([self.pinion_features(p), self.gear_features(g)], dim=1))
