@@ -43,8 +43,10 @@ def measure(device: str, batch: int = 64, samples: int = 4096, steps: int = 20, 
     torch.manual_seed(0)
     model = (model or WDCNN(1, CLASSES)).to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
-    x = (torch.randn(batch, 1, samples) if x is None else x).to(device)
-    y = {t: torch.zeros(x.shape[0], dtype=torch.long, device=device) for t in TASKS}
+    x = torch.randn(batch, 1, samples) if x is None else x
+    x = {k: v.to(device) for k, v in x.items()} if isinstance(x, dict) else x.to(device)
+    n = next(iter(x.values())).shape[0] if isinstance(x, dict) else x.shape[0]
+    y = {t: torch.zeros(n, dtype=torch.long, device=device) for t in TASKS}
     loss_fn = torch.nn.CrossEntropyLoss()
 
     def step():
@@ -94,6 +96,29 @@ def main():
               f"{train:.0f} training and {infer:.0f} inference windows/s")
         figures.update({f"{key}_train_windows_per_second": round(train, 1),
                         f"{key}_inference_windows_per_second": round(infer, 1)})
+    # tsa_cnn trained on its cached front end (train/cache.py): the averages and moments of
+    # each window and of 4 unit-noise records computed once, then per epoch only the exact
+    # gain / noise combination and the CNN
+    model = encoder_model("tsa_cnn")
+    x = encoder_windows(64, 16384)
+    noise = torch.randn(64, 4, 1, 16384)
+    with torch.no_grad():   # in batches of 32, as train/cache.py builds it
+        model.front_end(x[:32], noise[:32])   # warm-up
+        t0 = time.perf_counter()
+        halves = [model.front_end(x[i:i + 32], noise[i:i + 32]) for i in (0, 32)]
+        build = 64 / (time.perf_counter() - t0)
+    parts = {k: torch.cat([h[k] for h in halves]) for k in halves[0]}
+    t0 = time.perf_counter()
+    items = [model.from_front_end({k: v[i] for k, v in parts.items()}, 1.05, [0.3], 2, -1.0)
+             for i in range(64)]
+    combine = 64 / (time.perf_counter() - t0)
+    batch = {s: torch.stack([it[s] for it in items]) for s in ("pinion", "gear")}
+    train, infer = measure("cpu", model=model, steps=10, x=batch)
+    print(f"tsa_cnn on its cached front end: the cache built at {build:.0f} windows/s (window "
+          f"+ 4 noise records, once), the augmentation combined at {combine:.0f} windows/s, "
+          f"then {train:.0f} training windows/s (batch 64, CPU)")
+    figures.update(tsa_cached_build_windows_per_second=round(build, 1),
+                   tsa_cached_train_windows_per_second=round(train, 1))
     print(json.dumps(figures))
 
 
