@@ -1,8 +1,9 @@
-# python -m train data.path=FILE [model=cnn1d|resnet1d] [trainer.max_epochs=...] [seed=...]
+# python -m train data.path=FILE [model=cnn1d|resnet1d|...] [scheduler=none|cosine] [trainer.max_epochs=...] [seed=...]
 defaults:
   - data: default
   - model: cnn1d
   - optim: adamw
+  - scheduler: none
   - trainer: default
   - _self_
 

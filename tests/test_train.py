@@ -55,6 +55,23 @@ def test_other_model_and_resume(dataset, tmp_path):
     assert 0.0 <= s["test"]["fault_type"]["accuracy"] <= 1.0
 
 
+def test_cosine_schedule_and_its_resume(dataset, tmp_path):
+    import math
+    over = ("scheduler=cosine", "optim.lr=0.01", "scheduler.eta_min=0.001",
+            "trainer.patience=10")
+    m = run(train_cfg(dataset, tmp_path / "c", *over, "trainer.max_epochs=3"))
+    cosine = [0.001 + 0.009 * (1 + math.cos(math.pi * e / 3)) / 2 for e in range(3)]
+    assert [h["lr"] for h in m["history"]] == pytest.approx(cosine)
+    # resumed to 5 epochs: epochs 3 and 4 on the 5-epoch schedule
+    m = run(train_cfg(dataset, tmp_path / "c", *over, "trainer.max_epochs=5"))
+    longer = [0.001 + 0.009 * (1 + math.cos(math.pi * e / 5)) / 2 for e in (3, 4)]
+    assert [h["lr"] for h in m["history"]] == pytest.approx(cosine + longer)
+    with pytest.raises(ParameterError, match="eta_min"):
+        run(train_cfg(dataset, tmp_path / "bad", "scheduler=cosine", "scheduler.eta_min=1"))
+    flat = run(train_cfg(dataset, tmp_path / "f", "optim.lr=0.01", "trainer.max_epochs=2"))
+    assert [h["lr"] for h in flat["history"]] == [0.01, 0.01]
+
+
 def test_checkpoint_of_another_model_or_a_foreign_file_is_refused(dataset, tmp_path):
     run(train_cfg(dataset, tmp_path / "a", "trainer.max_epochs=1"))
     ck = torch.load(tmp_path / "a" / "best.pt", weights_only=True)

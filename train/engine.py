@@ -263,6 +263,17 @@ def _speed_range(path) -> list:
     return [float(sp.min()), float(sp.max())]
 
 
+def _scheduler(cfg, optimizer):
+    """The learning-rate schedule of ``cfg.scheduler`` (``_partial_``; ``set_epoch(e)`` at the
+    start of each epoch, train/schedules.py), or None for ``scheduler=none``."""
+    if not cfg.get("scheduler"):
+        return None
+    try:
+        return instantiate(cfg.scheduler)(optimizer=optimizer)
+    except ValueError as exc:
+        raise ParameterError(str(exc)) from None
+
+
 def _cached(cfg, model, train_ds, val_ds, augment, angles, device, ctx):
     """The training and validation sets through the model's front end, computed once
     (``trainer.cache_front_end``: ``auto`` where the model has one, ``true``, ``false``);
@@ -343,6 +354,7 @@ def _run(cfg, ctx) -> dict:
     weights = {t: float(cfg.trainer.loss_weights.get(t, 0.0)) for t in TASKS}
     model = ctx.wrap(model, find_unused_parameters=min(weights.values()) <= 0)
     optimizer = instantiate(cfg.optim)(params=model.parameters())
+    scheduler = _scheduler(cfg, optimizer)
     loss_fn = torch.nn.CrossEntropyLoss()
     meta = {"format": CHECKPOINT_FORMAT, "schema_version": SCHEMA_VERSION,
             "config": OmegaConf.to_yaml(cfg), "classes": classes,
@@ -366,6 +378,9 @@ def _run(cfg, ctx) -> dict:
     t_train, n_train = 0.0, 0
     for epoch in range(start_epoch, cfg.trainer.max_epochs):
         train_ds.epoch = epoch
+        if scheduler is not None:
+            scheduler.set_epoch(epoch)
+        lr = float(optimizer.param_groups[0]["lr"])
         model.train()
         t0 = time.perf_counter()
         total, seen = 0.0, 0
@@ -388,7 +403,7 @@ def _run(cfg, ctx) -> dict:
                                            lambda d: _loader(d, 256, False, 0, 0))
         vm = _metrics(pred, truth)
         score = vm["fault_type"]["macro_f1"]
-        history.append({"epoch": epoch, "loss": total / seen,
+        history.append({"epoch": epoch, "loss": total / seen, "lr": lr,
                         "val_fault_type_macro_f1": score,
                         "val_fault_type_accuracy": vm["fault_type"]["accuracy"]})
         if ctx.is_main:
@@ -403,7 +418,8 @@ def _run(cfg, ctx) -> dict:
             stale += 1
         if ctx.is_main:
             torch.save({**meta, "model_state": state,
-                        "optimizer_state": optimizer.state_dict(), "epoch": epoch, "best": best,
+                        "optimizer_state": optimizer.state_dict(),
+                        "epoch": epoch, "best": best,
                         "best_epoch": best_epoch, "history": history, "stale": stale}, last)
         if stale >= cfg.trainer.patience:
             print(f"early stop: no improvement for {stale} epochs")

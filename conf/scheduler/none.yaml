@@ -1,0 +1,1 @@
+# constant learning rate (optim.lr)
