@@ -284,6 +284,27 @@ def test_mesh_residual_removes_the_meshing_and_keeps_a_tooth_fault():
                      interpolation="cubic")
 
 
+def test_whitening_finds_a_burst_under_strong_shaft_order_lines():
+    # a small once-per-revolution burst under three shaft-order lines 10 to 17 times its
+    # height: the raw peak is a line's, the whitened one is the burst's, and the whitening
+    # is a unit-RMS signal that keeps the removed mesh harmonics removed
+    import math
+    from train.models import minus_mesh_average, whiten
+    n = 1040
+    th = torch.arange(n, dtype=torch.float64) * 2 * math.pi / n
+    burst = torch.exp(-0.5 * ((th - 2.0) / 0.02) ** 2)
+    lines = 5 * torch.sin(3 * th) + 4 * torch.sin(11 * th + 1) + 3 * torch.sin(17 * th)
+    mesh = 2 * torch.sin(26 * th)
+    noise = 0.05 * torch.randn(n, generator=torch.Generator().manual_seed(0), dtype=th.dtype)
+    x = minus_mesh_average((mesh + lines + 0.3 * burst + noise)[None, None], 40)
+    at = round(2.0 / (2 * math.pi) * n)
+    assert abs(int(x[0, 0].abs().argmax()) - at) > 20
+    w = whiten(x)[0, 0]
+    assert abs(int(w.abs().argmax()) - at) <= 2
+    assert float(w.pow(2).mean()) == pytest.approx(1.0, rel=1e-5)
+    assert float(torch.fft.rfft(w)[26].abs()) < 1e-6 * float(torch.fft.rfft(w).abs().max())
+
+
 def test_synchronous_averages_put_each_fault_on_its_own_shaft():
     # a once-per-revolution burst of the pinion and one of the gear (31 teeth, 26/31 of the
     # pinion's speed) under a 5 % speed ramp and white noise: each stands out in its own

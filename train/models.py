@@ -8,7 +8,7 @@ import torch
 from torch import nn
 
 __all__ = ["WDCNN", "ResNet1D", "SpectrumCNN", "OrderTracked", "SynchronousAverages",
-           "MultiHead", "standardise", "order_track", "minus_mesh_average"]
+           "MultiHead", "standardise", "order_track", "minus_mesh_average", "whiten"]
 
 
 def standardise(x, eps: float = 1e-8):
@@ -233,6 +233,25 @@ def _lanczos_table(stretch, half: int, lobes: int, rows: int):
     return w / w.sum(-1, keepdim=True)
 
 
+def whiten(y, floor: float = 1e-3):
+    """Cepstral pre-whitening of periodic signals (batch, c, n): every Fourier coefficient set
+    to unit magnitude with its phase kept, then each channel to unit RMS (Sawalhi and Randall
+    2011, "Signal pre-whitening using cepstrum editing (liftering) to enhance fault detection
+    in rolling element bearings", 24th Int. Congress on Condition Monitoring; Borghesani et al.
+    2013, MSSP 36, 370).
+
+    A few strong lines (run-out, pitch errors at a handful of shaft orders) dominate a
+    residual's energy; whitened, they weigh no more than any other order, while a local fault's
+    burst, broadband with coherent phase, stays a burst. Coefficients below ``floor`` times
+    the largest (the mesh harmonics a residual has removed) stay near zero.
+    """
+    spec = torch.fft.rfft(y, dim=-1)
+    mag = spec.abs()
+    top = mag.amax(dim=-1, keepdim=True)
+    w = spec / torch.clamp(mag, min=1e-30) * (mag > floor * top)
+    return standardise(torch.fft.irfft(w, n=y.shape[-1], dim=-1))
+
+
 def minus_mesh_average(y, samples_per_mesh: int):
     """Angle-domain signals (batch, c, n) minus their tooth-mesh synchronous average: the mean
     over the ``n / samples_per_mesh`` mesh periods, tiled back (the regular meshing signal
@@ -369,10 +388,11 @@ class SynchronousAverages(nn.Module):
                  gear_teeth: int, angle_channel: int = -1, samples_per_mesh: int = 40,
                  pinion_revolutions: int = 10, gear_revolutions: int = 8,
                  interpolation: str = "lanczos", lanczos_taps: int = 8, cutoff: float = 0.8,
-                 random_turn: bool = True):
+                 random_turn: bool = True, whitened_residual: bool = False):
         super().__init__()
         from hydra.utils import instantiate
         self.random_turn = bool(random_turn)
+        self.whitened_residual = bool(whitened_residual)
         if in_channels < 2:
             raise ValueError("synchronous averaging needs a vibration channel and an angle "
                              "channel")
@@ -394,7 +414,7 @@ class SynchronousAverages(nn.Module):
                                                            int(gear_revolutions))
         self.interpolation, self.lanczos_taps, self.cutoff = (interpolation, int(lanczos_taps),
                                                               float(cutoff))
-        c = 2 * (in_channels - 1)
+        c = (3 if self.whitened_residual else 2) * (in_channels - 1)
         self.pinion_features = instantiate(inner, in_channels=c, classes=classes).features
         self.gear_features = instantiate(inner, in_channels=c, classes=classes).features
         with torch.no_grad():
@@ -428,7 +448,10 @@ class SynchronousAverages(nn.Module):
         return p, g
 
     def _with_residual(self, tsa):
-        return torch.cat([tsa, minus_mesh_average(tsa, self.samples_per_mesh)], dim=1)
+        r = minus_mesh_average(tsa, self.samples_per_mesh)
+        if not self.whitened_residual:
+            return torch.cat([tsa, r], dim=1)
+        return torch.cat([tsa, r, whiten(r)], dim=1)
 
     def _track(self, x, angle_channel=None):
         n = max(self.pinion_period * self.pinion_revolutions,
