@@ -1,11 +1,14 @@
 # The two commands of the README: `make demo` (the main job) and `make test`.
 PY := .venv/bin/python
 OUT ?= outputs/demo
-TRAIN_INSTANCES ?= 1600
+TRAIN_INSTANCES ?= 6000
 SHIFTED_INSTANCES ?= 300
 # the demo's datasets: 1 s records with the shaft encoder, one 16384-sample window each, for the
 # synchronous-average classifier (model=tsa_cnn, the best measured; docs/training.md)
 RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=16384 windows_per_instance=1 record_duration=1.0
+# trained on its cached averages (train/cache.py), with noise at an SNR drawn from 0-30 dB for
+# the noisier rig_shifted domain
+TRAINING := model=tsa_cnn data.augment.shift=0 "data.augment.snr_db=[0,30]" trainer.max_epochs=40 trainer.patience=40
 
 .PHONY: setup demo test bench validation
 
@@ -17,10 +20,10 @@ demo: setup
 	$(PY) -m gearsim tvms --preset seed_validation --summary --plot $(OUT)/tvms_seed_validation.png --csv $(OUT)/tvms_seed_validation.csv | tee $(OUT)/summary_seed_validation.json
 	$(PY) -m gearsim tvms --preset seed_dynamics --faults examples/faults_seed_dynamics.yaml --summary --plot $(OUT)/tvms_seed_dynamics_faults.png | tee $(OUT)/summary_seed_dynamics_faults.json
 	$(PY) -m gearsim simulate --preset seed_dynamics --faults examples/faults_seed_dynamics.yaml --duration 1 --summary --plot $(OUT)/vibration_seed_dynamics_faults.png | tee $(OUT)/summary_vibration.json
-	$(PY) -m datagen out=$(OUT)/rig.h5 n_instances=$(TRAIN_INSTANCES) workers=2 seed=0 domain=rig $(RECORDS) progress=false
-	$(PY) -m datagen out=$(OUT)/rig_shifted.h5 n_instances=$(SHIFTED_INSTANCES) workers=2 seed=1 domain=rig_shifted $(RECORDS) progress=false
+	$(PY) -m datagen out=$(OUT)/rig.h5 n_instances=$(TRAIN_INSTANCES) workers=2 seed=0 domain=rig $(RECORDS) progress=false overwrite=true
+	$(PY) -m datagen out=$(OUT)/rig_shifted.h5 n_instances=$(SHIFTED_INSTANCES) workers=2 seed=1 domain=rig_shifted $(RECORDS) progress=false overwrite=true
 	$(PY) -m datagen.inspect $(OUT)/rig.h5 --plot $(OUT)/rig_examples.png
-	$(PY) -m train data.path=$(OUT)/rig.h5 model=tsa_cnn data.augment.shift=0 "data.extra_eval=[$(OUT)/rig_shifted.h5]" output_dir=$(OUT)/train
+	$(PY) -m train data.path=$(OUT)/rig.h5 $(TRAINING) "data.extra_eval=[$(OUT)/rig_shifted.h5]" output_dir=$(OUT)/train trainer.resume=false
 	@echo "demo outputs in $(OUT)/ (report: $(OUT)/train/report.md)"
 
 test: setup

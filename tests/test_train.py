@@ -51,6 +51,9 @@ def test_other_model_and_resume(dataset, tmp_path):
     run(train_cfg(dataset, tmp_path / "r", "model=resnet1d", "trainer.max_epochs=1"))
     m = run(train_cfg(dataset, tmp_path / "r", "model=resnet1d", "trainer.max_epochs=2"))
     assert [h["epoch"] for h in m["history"]] == [0, 1]  # epoch 0 came from the checkpoint
+    with pytest.raises(ParameterError, match="another model.*trainer.resume=false"):
+        run(train_cfg(dataset, tmp_path / "r", "model=resnet1d", "model.width=16",
+                      "trainer.max_epochs=3"))
     s = run(train_cfg(dataset, tmp_path / "s", "model=spectrum_cnn", "trainer.max_epochs=1"))
     assert 0.0 <= s["test"]["fault_type"]["accuracy"] <= 1.0
 

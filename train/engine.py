@@ -263,6 +263,24 @@ def _speed_range(path) -> list:
     return [float(sp.min()), float(sp.max())]
 
 
+def _check_resumable(ck, cfg, meta, last) -> None:
+    """A ``last.pt`` of another model, dataset layout or schema is a clear error, not a
+    state-dict mismatch; what may change on resume: epochs, patience, augmentation, schedule."""
+    saved = OmegaConf.create(ck.get("config", "{}"))
+    if ck.get("format") != CHECKPOINT_FORMAT or ck.get("schema_version") != SCHEMA_VERSION:
+        raise ParameterError(f"{last} is not a {CHECKPOINT_FORMAT} checkpoint of schema "
+                             f"{SCHEMA_VERSION}: choose another output_dir or trainer.resume=false")
+    for key, now, before in (
+            ("model", OmegaConf.to_container(cfg.model, resolve=True),
+             OmegaConf.to_container(saved.get("model", {}), resolve=True)),
+            ("in_channels", meta["in_channels"], ck.get("in_channels")),
+            ("window_samples", meta["window_samples"], ck.get("window_samples"))):
+        if now != before:
+            raise ParameterError(
+                f"{last} was trained with another {key} ({before} against {now} now): choose "
+                "another output_dir, or trainer.resume=false to start afresh there")
+
+
 def _scheduler(cfg, optimizer):
     """The learning-rate schedule of ``cfg.scheduler`` (``_partial_``; ``set_epoch(e)`` at the
     start of each epoch, train/schedules.py), or None for ``scheduler=none``."""
@@ -370,6 +388,7 @@ def _run(cfg, ctx) -> dict:
                         weights_only=True)
     ck = ctx.broadcast(ck)  # rank 0's checkpoint on every rank
     if ck is not None:
+        _check_resumable(ck, cfg, meta, last)
         ctx.unwrap(model).load_state_dict(ck["model_state"])
         optimizer.load_state_dict(ck["optimizer_state"])
         start_epoch, best, best_epoch = ck["epoch"] + 1, ck["best"], ck["best_epoch"]

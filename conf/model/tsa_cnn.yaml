@@ -15,7 +15,7 @@ interpolation: lanczos    # band-limited order tracking
 lanczos_taps: 8
 cutoff: 0.8               # low-pass at 0.8 of the lower Nyquist rate (no aliasing)
 random_turn: true         # training: each average turned by a random angle (augmentation)
-whitened_residual: false  # a third channel per branch: the residual cepstrally pre-whitened
+whitened_residual: true   # a third channel per branch: the residual cepstrally pre-whitened
 inner:                    # its features are used, one copy per branch
   _target_: train.models.WDCNN
   first_kernel: 32
