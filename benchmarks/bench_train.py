@@ -108,11 +108,11 @@ def main():
         halves = [model.front_end(x[i:i + 32], noise[i:i + 32]) for i in (0, 32)]
         build = 64 / (time.perf_counter() - t0)
     parts = {k: torch.cat([h[k] for h in halves]) for k in halves[0]}
-    t0 = time.perf_counter()
-    items = [model.from_front_end({k: v[i] for k, v in parts.items()}, 1.05, [0.3], 2, -1.0)
-             for i in range(64)]
+    ones = torch.ones(64, dtype=torch.float64)
+    t0 = time.perf_counter()   # one batched call per batch, as the DataLoader fetches
+    batch = model.from_front_end(parts, 1.05 * ones, 0.3 * ones[:, None],
+                                 torch.full((64,), 2), -ones)
     combine = 64 / (time.perf_counter() - t0)
-    batch = {s: torch.stack([it[s] for it in items]) for s in ("pinion", "gear")}
     train, infer = measure("cpu", model=model, steps=10, x=batch)
     print(f"tsa_cnn on its cached front end: the cache built at {build:.0f} windows/s (window "
           f"+ 4 noise records, once), the augmentation combined at {combine:.0f} windows/s, "

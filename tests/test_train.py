@@ -446,6 +446,11 @@ def test_cached_averages_are_those_of_the_augmented_window(encoder_dataset):
             assert torch.allclose(item["gear"], g[0, :1], atol=2e-5)
             assert labels["fault_type"] == windows[i][1]["fault_type"]
     assert len(draws) > 4                        # new draws in each epoch
+    batched = cache.__getitems__([3, 0, 2])      # the DataLoader's batched fetch: the same
+    for (item, labels), i in zip(batched, [3, 0, 2]):
+        assert torch.allclose(item["pinion"], cache[i][0]["pinion"], atol=1e-6)
+        assert torch.allclose(item["gear"], cache[i][0]["gear"], atol=1e-6)
+        assert labels == cache[i][1]
     plain = CachedFrontEnd(model, windows)       # no augmentation: the window's own averages
     x = torch.stack([windows[i][0] for i in range(3)])
     batch = {s: torch.stack([plain[i][0][s] for i in range(3)]) for s in ("pinion", "gear")}

@@ -133,3 +133,14 @@ class CachedFrontEnd(Dataset):
         one = {key: torch.from_numpy(v[i]) for key, v in self.parts.items()}
         x = self._combine(one, gain, sigma, k, sign)
         return x, {t: self.labels[t][i] for t in TASKS}
+
+    def __getitems__(self, indices):
+        """A batch at once (the DataLoader's batched fetch): the same items as
+        ``__getitem__``, combined in one vectorised call."""
+        idx = np.asarray(indices, dtype=np.int64)
+        draws = [self.draw(int(i)) for i in idx]
+        gain, sigma, k, sign = (np.array([d[j] for d in draws]) for j in range(4))
+        sel = {key: torch.from_numpy(v[idx]) for key, v in self.parts.items()}
+        x = self._combine(sel, gain, sigma, k, sign)
+        return [({s: v[j] for s, v in x.items()}, {t: self.labels[t][i] for t in TASKS})
+                for j, i in enumerate(idx)]

@@ -510,28 +510,37 @@ class SynchronousAverages(nn.Module):
     @staticmethod
     def from_front_end(parts, gain=1.0, sigma=0.0, realisation=1, sign=1.0, eps=1e-8):
         """Standardised pinion and gear averages of ``gain x + sign sigma noise[realisation]``
-        from the output of :meth:`front_end` for one window (the batch axis dropped).
+        from the output of :meth:`front_end`, for one window (the batch axis dropped) or a
+        batch (``gain``, ``realisation``, ``sign`` of shape (batch,), ``sigma`` (batch, c)).
 
         ``sigma`` (float or per-channel array) is the noise's standard deviation in the
         window's units; with ``sigma = 0`` the gain cancels and the result is that of
-        :meth:`averages` on the window. Returns ``{"pinion": (c, P), "gear": (c, G)}``, the
-        input :meth:`forward` takes in place of a window.
+        :meth:`averages` on the window. Returns ``{"pinion": (c, P), "gear": (c, G)}`` (with a
+        leading batch axis for a batch), the input :meth:`forward` takes in place of windows.
         """
-        sigma = torch.as_tensor(sigma, dtype=torch.float64)
-        k = int(realisation)
-        mean = gain * parts["mean"][0]
-        var = gain ** 2 * parts["var"][0]
-        if bool(torch.any(sigma != 0)):
-            s = sign * sigma
-            mean = mean + s * parts["mean"][k]
-            var = var + s ** 2 * parts["var"][k] + 2 * gain * s * parts["cross"][k]
-        scale = 1.0 / (var.clamp(min=0).sqrt() + eps)
+        single = parts["mean"].dim() == 2
+        if single:
+            parts = {key: v[None] for key, v in parts.items()}
+        b, r, c = parts["mean"].shape
+        f64 = torch.float64
+        gain = torch.as_tensor(gain, dtype=f64).reshape(-1, 1).expand(b, 1)
+        sigma = torch.as_tensor(sigma, dtype=f64)
+        sigma = sigma.reshape(1, 1) if sigma.dim() == 0 else sigma.reshape(-1, c)
+        s = torch.as_tensor(sign, dtype=f64).reshape(-1, 1).expand(b, 1) * sigma.expand(b, c)
+        if r == 1 and bool(torch.any(s != 0)):
+            raise ValueError("noise augmentation needs noise realisations in the front end")
+        k = torch.as_tensor(realisation).reshape(-1).expand(b).clamp(max=r - 1)
+        rows = torch.arange(b)
+        mean = gain * parts["mean"][:, 0] + s * parts["mean"][rows, k]
+        var = (gain ** 2 * parts["var"][:, 0] + s ** 2 * parts["var"][rows, k]
+               + 2 * gain * s * parts["cross"][rows, k])
+        scale = (1.0 / (var.clamp(min=0).sqrt() + eps))[..., None]
         out = {}
         for shaft in ("pinion", "gear"):
-            z = gain * parts[shaft][0].to(torch.float64)
-            if bool(torch.any(sigma != 0)):
-                z = z + s[..., None] * parts[shaft][k]
-            out[shaft] = ((z - mean[..., None]) * scale[..., None]).to(parts[shaft].dtype)
+            z = (gain[..., None] * parts[shaft][:, 0].to(f64)
+                 + s[..., None] * parts[shaft][rows, k].to(f64))
+            z = ((z - mean[..., None]) * scale).to(parts[shaft].dtype)
+            out[shaft] = z[0] if single else z
         return out
 
     @staticmethod
