@@ -368,7 +368,6 @@ def _run(cfg, ctx) -> dict:
         raise
     model = model.to(device)
     _check_order_tracking(model, info, _speed_range(path))
-    train_ds, val_ds = _cached(cfg, model, train_ds, val_ds, augment, angles, device, ctx)
     weights = {t: float(cfg.trainer.loss_weights.get(t, 0.0)) for t in TASKS}
     model = ctx.wrap(model, find_unused_parameters=min(weights.values()) <= 0)
     optimizer = instantiate(cfg.optim)(params=model.parameters())
@@ -394,6 +393,9 @@ def _run(cfg, ctx) -> dict:
         start_epoch, best, best_epoch = ck["epoch"] + 1, ck["best"], ck["best_epoch"]
         history, stale = list(ck["history"]), ck["stale"]
         print(f"resuming from {last} at epoch {start_epoch}")
+    # after the resume check, so a wrong last.pt fails before minutes of caching
+    train_ds, val_ds = _cached(cfg, ctx.unwrap(model), train_ds, val_ds, augment, angles, device,
+                               ctx)
     t_train, n_train = 0.0, 0
     for epoch in range(start_epoch, cfg.trainer.max_epochs):
         train_ds.epoch = epoch
