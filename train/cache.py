@@ -129,14 +129,11 @@ class CachedFrontEnd(Dataset):
         return self.mean_square.shape[0]
 
     def __getitem__(self, i):
-        gain, sigma, k, sign = self.draw(i)
-        one = {key: torch.from_numpy(v[i]) for key, v in self.parts.items()}
-        x = self._combine(one, gain, sigma, k, sign)
-        return x, {t: self.labels[t][i] for t in TASKS}
+        return self.__getitems__([i])[0]
 
     def __getitems__(self, indices):
-        """A batch at once (the DataLoader's batched fetch): the same items as
-        ``__getitem__``, combined in one vectorised call."""
+        """Items ``(averages, labels)`` of a batch at once (the DataLoader's batched fetch),
+        the augmentation combined in one vectorised call."""
         idx = np.asarray(indices, dtype=np.int64)
         draws = [self.draw(int(i)) for i in idx]
         gain, sigma, k, sign = (np.array([d[j] for d in draws]) for j in range(4))
