@@ -1,7 +1,7 @@
 """Training on cached front ends: the synchronous averages computed once, augmented exactly.
 
 A model's front end that is the same in every epoch (``SynchronousAverages``: order tracking,
-averaging over revolutions) costs far more than its CNN: about 90 % of a ``tsa_cnn`` training
+averaging over revolutions) costs far more than its CNN: about 80 % of a ``tsa_cnn`` training
 step on 16384-sample windows. Its augmentations do not need it recomputed. Order tracking and
 averaging are linear in the vibration for a given angle and the standardisation is affine
 with the window's mean and RMS, so the averages of ``gain x + sigma noise`` follow exactly from

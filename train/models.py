@@ -462,8 +462,9 @@ class SynchronousAverages(nn.Module):
         return y
 
     def averages(self, x):
-        """Pinion (batch, 2 c, pinion_period) and gear (batch, 2 c, gear_period) inputs:
-        each average followed by its residual, in units of the window's RMS."""
+        """Pinion (batch, k c, pinion_period) and gear (batch, k c, gear_period) inputs:
+        each average followed by its residual (and, with ``whitened_residual``, the whitened
+        residual: k = 3, else 2), in units of the window's RMS."""
         p, g = self._tsas(standardise(self._track(x)))
         return self._with_residual(p), self._with_residual(g)
 
