@@ -46,7 +46,7 @@ def main(batch=256, duration=0.5):
     wall = time.perf_counter() - t0
     rate = batch * duration / wall
     print(f"batched kernel: {batch} configurations x {duration} s of seed_dynamics at 20 kHz "
-          f"(internal 80 kHz, RK4) in {wall:.2f} s = {rate:.1f} simulated s per wall s per core"
+          f"(internal 80 kHz, RK4 on the mechanical states) in {wall:.2f} s = {rate:.1f} simulated s per wall s per core"
           " (target >= 100)")
 
     healthy = [{"operating": c["operating"]} for c in configs]
@@ -72,14 +72,19 @@ def main(batch=256, duration=0.5):
     print(f"same batch, rig-like (speed and load fluctuation, 5 shaft-order transmission-error "
           f"terms): {rate_r:.1f} simulated s per wall s per core")
 
-    # accuracy on one faulty configuration, the same model, at the kernel's internal rate
-    cfg = {"faults": [gearsim.Crack("pinion", 0, depth=1.5e-3)]}
+    # accuracy on one faulty configuration, the same model, at the kernel's internal rate with
+    # the default acquisition's anti-alias filter (8 kHz = 0.1 x 80 kHz); solve_ivp integrates
+    # the housing path and the filter inside its ODE, the kernel filters exactly (its own way)
+    cfg = {"faults": [gearsim.Crack("pinion", 0, depth=1.5e-3)],
+           "parameters": gearsim.DynamicParameters(
+               housing=gearsim.HousingModel(anti_alias_cutoff=0.1))}
     kw = dict(duration=0.01, transient=0.01, sample_rate=80_000.0)
     ours = simulate_batch(pair, [cfg], substeps=1, oversample=1, **kw)
     t0 = time.perf_counter()
     fine = reference_simulation(pair, cfg, method="DOP853", rtol=1e-10, substeps=1, **kw)
     t_fine = time.perf_counter() - t0
     error = rel_rms(ours["dte"][0], fine["dte"])
+    housing_ode_error = rel_rms(ours["housing_acceleration"][0], fine["housing_acceleration"])
     t0 = time.perf_counter()
     rk45 = reference_simulation(pair, cfg, method="RK45", rtol=1e-6, substeps=1, **kw)
     t_rk45 = time.perf_counter() - t0
@@ -88,7 +93,8 @@ def main(batch=256, duration=0.5):
     print(f"solve_ivp RK45 rtol 1e-6 on the same model: {ivp_rate:.4f} simulated s per wall s "
           f"(DOP853 rtol 1e-10 reference took {t_fine:.1f} s)")
     print(f"relative RMS DTE error vs DOP853: kernel {error:.2e} (target <= 1e-3), "
-          f"RK45 {ivp_error:.2e}")
+          f"RK45 {ivp_error:.2e}; housing acceleration (exact discrete filter of the "
+          f"interpolated bearing motion vs the path inside the ODE) {housing_ode_error:.2e}")
     # the channel the classifier learns from, at the default settings (20 kHz out, internal
     # 80 kHz, FIR decimation) and on the dataset generator's grid, against 8 substeps
     grid = dict(duration=0.1, transient=0.05, grid_speed_range=(788.0, 1218.0))
@@ -100,7 +106,7 @@ def main(batch=256, duration=0.5):
                                      ref)
     print("relative RMS housing-acceleration error at the default step against 8 substeps: "
           + ", ".join(f"{e:.2e} at {rpm:.0f} rpm" for rpm, e in housing_error.items())
-          + " (the overdamped bearing mode, |lambda| h near 2, is integrated only roughly)")
+          + " (what is left of the stiff bearing mode after the graded steps)")
     ratio = rate / ivp_rate
     print(f"speed ratio kernel / solve_ivp: {ratio:.0f} (target >= 300)")
     print(json.dumps({"sim_seconds_per_second_per_core": round(rate, 2),
@@ -108,6 +114,7 @@ def main(batch=256, duration=0.5):
                       "rig_like_sim_seconds_per_second_per_core": round(rate_r, 2),
                       "solve_ivp_sim_seconds_per_second": round(ivp_rate, 5),
                       "ratio": round(ratio, 1), "error": error, "solve_ivp_error": ivp_error,
+                      "housing_error_vs_ode": housing_ode_error,
                       "housing_error_800_rpm": housing_error[800.0],
                       "housing_error_1200_rpm": housing_error[1200.0],
                       "batch": batch}))

@@ -59,15 +59,15 @@ def angle_terms(k, x, BS, BC, TS, TC, ORD, AMP, n_sp, n_ld, n_te, c):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def deriv(s, k, damping, omega, inv, domega, t_g, e, de, c, out, nh, hk, hc, hinv):
-    """d state / d phi of one sample; c holds the sample's constants. Returns (delta, F).
+def mech_deriv(s, k, damping, omega, inv, domega, t_g, e, de, c, out):
+    """d state / d phi of the mechanical states and time (the first 11 entries of s and out)
+    of one sample; c holds the sample's constants. Returns (delta, F).
 
     k is the mesh stiffness (N/m) and damping = c_m = damping_factor sqrt(k) the mesh damping
     (N s/m) of the stage; omega (rad/s) with inv = 1 / omega, domega (d omega / d phi), t_g, e
-    and de (de/dt) come from :func:`angle_terms`. The housing modes are given by hk = omega_i^2,
-    hc = 2 zeta_i omega_i and hinv = 1 / m_i. The stage's quantities are computed once by the
-    caller and shared by the derivatives that use them (RK4's two midpoint stages, the step's
-    end and the next step's start).
+    and de (de/dt) come from :func:`angle_terms`. The stage's quantities are computed once by
+    the caller and shared by the derivatives that use them (RK4's two midpoint stages, the
+    step's end and the next step's start).
     """
     t_p = c[20] * omega * domega + t_g * c[33]
     f0 = t_p * c[34] + t_g * c[35]
@@ -80,22 +80,36 @@ def deriv(s, k, damping, omega, inv, domega, t_g, e, de, c, out, nh, hk, hc, hin
         force = 0.0  # contact loss: no tension in the mesh
     fx = force * ca
     fy = force * sa
-    # bearing forces (stiffness and damping) of the pinion and the gear
-    bxp = c[3] * s[0] + c[7] * s[5]
-    byp = c[4] * s[1] + c[8] * s[6]
-    bxg = c[5] * s[2] + c[9] * s[7]
-    byg = c[6] * s[3] + c[10] * s[8]
     out[0] = s[5] * inv
     out[1] = s[6] * inv
     out[2] = s[7] * inv
     out[3] = s[8] * inv
     out[4] = s[9] * inv
-    out[5] = (-bxp - fx) * c[30] * inv
-    out[6] = (-byp - fy) * c[30] * inv
-    out[7] = (-bxg + fx) * c[31] * inv
-    out[8] = (-byg + fy) * c[31] * inv
+    # bearing forces (stiffness and damping) of the pinion and the gear
+    out[5] = (-(c[3] * s[0] + c[7] * s[5]) - fx) * c[30] * inv
+    out[6] = (-(c[4] * s[1] + c[8] * s[6]) - fy) * c[30] * inv
+    out[7] = (-(c[5] * s[2] + c[9] * s[7]) + fx) * c[31] * inv
+    out[8] = (-(c[6] * s[3] + c[10] * s[8]) + fy) * c[31] * inv
     out[9] = (f0 - force - c[11] * s[9]) * c[32] * inv
     out[10] = inv
+    return delta, force
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def deriv(s, k, damping, omega, inv, domega, t_g, e, de, c, out, nh, hk, hc, hinv):
+    """d state / d phi of the whole model of one sample, the housing path and the sensor's
+    anti-alias filter in the ODE (states 11 on): the form :func:`gearsim.dynamics.reference_simulation`
+    integrates. Returns (delta, F).
+
+    The mechanical part is :func:`mech_deriv`. The housing modes are given by hk = omega_i^2,
+    hc = 2 zeta_i omega_i and hinv = 1 / m_i. The batched kernel does not integrate these
+    states: it applies the same linear path as an exact discrete filter (:func:`run`).
+    """
+    delta, force = mech_deriv(s, k, damping, omega, inv, domega, t_g, e, de, c, out)
+    bxp = c[3] * s[0] + c[7] * s[5]
+    byp = c[4] * s[1] + c[8] * s[6]
+    bxg = c[5] * s[2] + c[9] * s[7]
+    byg = c[6] * s[3] + c[10] * s[8]
     # bearing forces on the sensor axis, weighted by how directly each support reaches the
     # sensor (pinion- and gear-side bearing forces are opposite at low frequency)
     fs = c[37] * (bxp * c[27] + byp * c[28]) + c[38] * (bxg * c[27] + byg * c[28])
@@ -117,6 +131,47 @@ def deriv(s, k, damping, omega, inv, domega, t_g, e, de, c, out, nh, hk, hc, hin
     return delta, force
 
 
+CHAIN_MODE = 24
+"""Reals per retained mode of the sensor chain (:func:`gearsim.dynamics._sensor_chain`):
+mu (2), E (4 x 2), the output weight (2), the static state per unit P and Q (2 x 2), G1 (4 x 2)."""
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _sensor_chain(si, ch, xi, nm, start):
+    """One output instant of the sensor chain: the sensor reading there, and its modal state
+    advanced to the next instant (uniform output grid).
+
+    The inputs are a = (P, Q, T dP/dt, T dQ/dt), P and Q the stiffness- and damping-weighted
+    bearing displacements on the sensor axis (the sensor force is P + dQ/dt), from the
+    interpolated state si; each retained (complex) mode m holds xi_m = zeta_m - G1_m a_n, with
+    zeta the modal state, and advances as xi_m <- mu_m xi_m + E_m a_n; the reading is
+    sum_m Re(w_m xi_m) + D a_n. At the first instant (``start``) the chain is put in static
+    equilibrium with its input.
+    """
+    o = CHAIN_MODE * nm
+    p0 = ch[o + 4] * si[0] + ch[o + 5] * si[1] + ch[o + 6] * si[2] + ch[o + 7] * si[3]
+    p1 = ch[o + 8] * si[0] + ch[o + 9] * si[1] + ch[o + 10] * si[2] + ch[o + 11] * si[3]
+    p2 = ch[o + 12] * si[5] + ch[o + 13] * si[6] + ch[o + 14] * si[7] + ch[o + 15] * si[8]
+    p3 = ch[o + 16] * si[5] + ch[o + 17] * si[6] + ch[o + 18] * si[7] + ch[o + 19] * si[8]
+    y = ch[o] * p0 + ch[o + 1] * p1 + ch[o + 2] * p2 + ch[o + 3] * p3
+    for m in range(nm):
+        q = CHAIN_MODE * m
+        if start:
+            xr = (ch[q + 12] * p0 + ch[q + 14] * p1 - ch[q + 16] * p0 - ch[q + 18] * p1
+                  - ch[q + 20] * p2 - ch[q + 22] * p3)
+            xm = (ch[q + 13] * p0 + ch[q + 15] * p1 - ch[q + 17] * p0 - ch[q + 19] * p1
+                  - ch[q + 21] * p2 - ch[q + 23] * p3)
+        else:
+            xr = xi[2 * m]
+            xm = xi[2 * m + 1]
+        y += ch[q + 10] * xr - ch[q + 11] * xm
+        xi[2 * m] = (ch[q] * xr - ch[q + 1] * xm + ch[q + 2] * p0 + ch[q + 4] * p1
+                     + ch[q + 6] * p2 + ch[q + 8] * p3)
+        xi[2 * m + 1] = (ch[q] * xm + ch[q + 1] * xr + ch[q + 3] * p0 + ch[q + 5] * p1
+                         + ch[q + 7] * p2 + ch[q + 9] * p3)
+    return y
+
+
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _quadratic(a, m, b, u):
     """The quadratic through a, m, b at u = 0, 1/2, 1, evaluated at u."""
@@ -126,28 +181,25 @@ def _quadratic(a, m, b, u):
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
                       row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te,
-                      housing, t_out, out_sig, out_state, store_state, X, theta_m, dense, s, t,
-                      sn, k1, k2, k3, k4, dn, si, di, c, hk, hc, hinv, ORD, AMP, BS, BC, TS, TC):
+                      chain, nm, n_pre, t_out, out_sig, out_state, store_state, X, theta_m, dense,
+                      s, t, sn, k1, k2, k3, k4, dn, si, di, c, ch, xi, ORD, AMP, BS, BC, TS, TC):
     """All the steps of sample b, in the work arrays given.
 
     Compiled without numba's reference counting (``_nrt=False``, a numba option since 0.4x):
     the function allocates nothing, and counting the references of the arrays handed to the
     inlined helpers at every step costs more than the arithmetic (2.2x on rig-like batches).
     """
-    n_state = state0.shape[1]
+    n_state = N_MECH + 1  # the mechanical states and time; the sensor chain is a filter
     n_m = k_healthy.shape[0]
     n_out = t_out.shape[0]
-    nh = housing.shape[1]
     n_terms = orders.shape[0]
     n_k = X.size
     for i in range(n_state):
         s[i] = state0[b, i]
     for i in range(params.shape[0]):
         c[i] = params[i, b]
-    for i in range(nh):
-        hk[i] = housing[0, i, b]
-        hc[i] = housing[1, i, b]
-        hinv[i] = housing[2, i, b]
+    for i in range(chain.shape[0]):
+        ch[i] = chain[i, b]
     for q in range(n_terms):
         ORD[q] = orders[q, b]
         AMP[q] = amplitudes[q, b]
@@ -162,6 +214,7 @@ def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, per
     j = n0[b] - cyc * n_m - 1
     cp = cyc % per if per > 0 else 0
     new_cycle = True
+    started = False  # the sensor chain is set to static equilibrium at the first instant
     have_dn = False  # dn holds the derivative at the current state, with this node's stiffness
     for n_local in range(n_steps):
         if j_out >= n_out:
@@ -198,8 +251,7 @@ def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, per
             for i in range(n_state):
                 k1[i] = dn[i]
         else:
-            deriv(s, ka, c[36] * math.sqrt(ka), om0, inv0, dom0, tg0, e0, de0, c, k1, nh,
-                  hk, hc, hinv)
+            mech_deriv(s, ka, c[36] * math.sqrt(ka), om0, inv0, dom0, tg0, e0, de0, c, k1)
         have_dn = False
         om1, dom1, tg1, e1, de1 = angle_terms(2 * j + 1, 0.0, BS, BC, TS, TC, ORD, AMP,
                                               n_sp, n_ld, n_te, c)
@@ -207,23 +259,23 @@ def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, per
         cm = c[36] * math.sqrt(km)
         for i in range(n_state):
             t[i] = s[i] + 0.5 * h * k1[i]
-        deriv(t, km, cm, om1, inv1, dom1, tg1, e1, de1, c, k2, nh, hk, hc, hinv)
+        mech_deriv(t, km, cm, om1, inv1, dom1, tg1, e1, de1, c, k2)
         for i in range(n_state):
             t[i] = s[i] + 0.5 * h * k2[i]
-        deriv(t, km, cm, om1, inv1, dom1, tg1, e1, de1, c, k3, nh, hk, hc, hinv)
+        mech_deriv(t, km, cm, om1, inv1, dom1, tg1, e1, de1, c, k3)
         om2, dom2, tg2, e2, de2 = angle_terms(2 * j + 2, 0.0, BS, BC, TS, TC, ORD, AMP,
                                               n_sp, n_ld, n_te, c)
         inv2 = 1.0 / om2
         cb = c[36] * math.sqrt(kb)
         for i in range(n_state):
             t[i] = s[i] + h * k3[i]
-        deriv(t, kb, cb, om2, inv2, dom2, tg2, e2, de2, c, k4, nh, hk, hc, hinv)
+        mech_deriv(t, kb, cb, om2, inv2, dom2, tg2, e2, de2, c, k4)
         for i in range(n_state):
             sn[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         t0 = s[10]
         t1 = sn[10]
         if t_out[j_out] < t1:
-            deriv(sn, kb, cb, om2, inv2, dom2, tg2, e2, de2, c, dn, nh, hk, hc, hinv)
+            mech_deriv(sn, kb, cb, om2, inv2, dom2, tg2, e2, de2, c, dn)
             have_dn = True
         while j_out < n_out and t_out[j_out] < t1:
             if t_out[j_out] < t0:
@@ -244,11 +296,17 @@ def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, per
             h10 = (u ** 3 - 2 * u ** 2 + u) * h
             h01 = -2 * u ** 3 + 3 * u ** 2
             h11 = (u ** 3 - u ** 2) * h
+            for i in range(N_MECH):
+                si[i] = h00 * s[i] + h10 * k1[i] + h01 * sn[i] + h11 * dn[i]
+            y_sensor = _sensor_chain(si, ch, xi, nm, not started)
+            started = True
+            jo = j_out - n_pre
+            j_out += 1
+            if jo < 0:  # before the record: the sensor chain's start-up only
+                continue
             # stiffness inside the step: quadratic through start, middle and end
             ki = _quadratic(ka, km, kb, u)
             if store_state:  # every state, so the accelerations too: a full derivative
-                for i in range(n_state):
-                    si[i] = h00 * s[i] + h10 * k1[i] + h01 * sn[i] + h11 * dn[i]
                 # the angle terms inside the step: quadratic through start, middle, end too
                 # (they vary at shaft orders, smoothly over a step: error ~ (o h)^3 / 12)
                 omi = _quadratic(om0, om1, om2, u)
@@ -256,19 +314,14 @@ def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, per
                 tgi = _quadratic(tg0, tg1, tg2, u)
                 ei = _quadratic(e0, e1, e2, u)
                 dei = _quadratic(de0, de1, de2, u)
-                delta, force = deriv(si, ki, c[36] * math.sqrt(ki), omi, 1.0 / omi, domi, tgi,
-                                     ei, dei, c, di, nh, hk, hc, hinv)
+                delta, force = mech_deriv(si, ki, c[36] * math.sqrt(ki), omi, 1.0 / omi, domi,
+                                          tgi, ei, dei, c, di)
                 for i in range(N_MECH):
-                    out_state[ob, i, j_out] = si[i]
+                    out_state[ob, i, jo] = si[i]
                 for i in range(5):
-                    out_state[ob, N_MECH + i, j_out] = di[5 + i] * omi
-                y_sensor = si[13 + 2 * nh]
+                    out_state[ob, N_MECH + i, jo] = di[5 + i] * omi
             else:
-                # only delta, its rate and the sensor: the same arithmetic as deriv's
-                for i in range(N_MECH):
-                    si[i] = h00 * s[i] + h10 * k1[i] + h01 * sn[i] + h11 * dn[i]
-                js = 13 + 2 * nh
-                y_sensor = h00 * s[js] + h10 * k1[js] + h01 * sn[js] + h11 * dn[js]
+                # only delta and its rate: the same arithmetic as mech_deriv's
                 if dense or c[24] != 0.0:  # transmission error inside the step: quadratic
                     ei = _quadratic(e0, e1, e2, u)
                     dei = _quadratic(de0, de1, de2, u)
@@ -281,11 +334,10 @@ def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, per
                 force = ki * delta + c[36] * math.sqrt(ki) * ddelta
                 if c[29] > 0.5 and (force < 0.0 or delta <= 0.0):
                     force = 0.0
-            out_sig[ob, 0, j_out] = delta
-            out_sig[ob, 1, j_out] = force
-            out_sig[ob, 2, j_out] = y_sensor
-            out_sig[ob, 3, j_out] = cyc * theta_m + X[2 * j] + u * h  # pinion shaft angle
-            j_out += 1
+            out_sig[ob, 0, jo] = delta
+            out_sig[ob, 1, jo] = force
+            out_sig[ob, 2, jo] = y_sensor
+            out_sig[ob, 3, jo] = cyc * theta_m + X[2 * j] + u * h  # pinion shaft angle
         for i in range(n_state):
             s[i] = sn[i]
         om0, dom0, tg0, e0, de0 = om2, dom2, tg2, e2, de2  # end of step = next start
@@ -294,12 +346,19 @@ def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, per
 
 @nb.njit(cache=True, error_model="numpy")
 def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start, row_of_cycle, dk,
-        params, orders, amplitudes, phases, n_sp, n_ld, n_te, housing, t_out, out_sig,
+        params, orders, amplitudes, phases, n_sp, n_ld, n_te, chain, nm, n_pre, t_out, out_sig,
         out_state, store_state, first):
     """Integrate samples first to first + len(out_sig) of the batch; fill out_sig
     (samples, 4, n_out) with delta, force, housing acceleration and angle, and out_state
     (samples, 15, n_out) where ``store_state`` (channel-major: each channel's samples
-    contiguous).
+    contiguous), at the instants t_out[n_pre:] (uniform). The instants t_out[:n_pre] before
+    them run the sensor chain only (its start-up: it is set to static equilibrium at t_out[0],
+    near t = 0).
+
+    The ODE integrated is the mechanical model alone (:func:`mech_deriv`, 11 states with the
+    time); the housing path and the anti-alias filter, linear and time-invariant, are the
+    exact discrete filter ``chain`` (n_chain, B) of ``nm`` modes on the output grid
+    (:func:`_sensor_chain`; :func:`gearsim.dynamics._sensor_chain` computes it).
 
     Step n of sample b is the grid step n0[b] + n: mesh cycle (n0+n) // n_m, node
     (n0+n) % n_m of size hs[node]; the stiffness comes from the healthy table plus, for
@@ -315,9 +374,9 @@ def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start
     tabulated once per sample and those of o n theta_m + psi once per mesh cycle, so no
     transcendental function is evaluated inside the steps.
     """
-    n_state, B = state0.shape[1], state0.shape[0]
+    B = state0.shape[0]
+    n_state = N_MECH + 1
     n_m = k_healthy.shape[0]
-    nh = housing.shape[1]
     n_terms = orders.shape[0]
     theta_m = nodes[n_m - 1] + hs[n_m - 1]
     n_k = 2 * n_m + 1
@@ -338,9 +397,8 @@ def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start
     si = np.empty(n_state)
     di = np.empty(n_state)
     c = np.empty(params.shape[0])
-    hk = np.empty(nh)
-    hc = np.empty(nh)
-    hinv = np.empty(nh)
+    ch = np.empty(chain.shape[0])
+    xi = np.empty(2 * nm)
     ORD = np.empty(n_terms)
     AMP = np.empty(n_terms)
     BS = np.empty(n_terms)
@@ -350,9 +408,9 @@ def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start
     for b in range(first, min(first + out_sig.shape[0], B)):
         _integrate_sample(b, b - first, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
                           row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te,
-                          housing, t_out, out_sig, out_state, store_state, X, theta_m, dense, s,
-                          t, sn, k1, k2, k3, k4, dn, si, di, c, hk, hc, hinv, ORD, AMP, BS, BC,
-                          TS, TC)
+                          chain, nm, n_pre, t_out, out_sig, out_state, store_state, X, theta_m,
+                          dense, s, t, sn, k1, k2, k3, k4, dn, si, di, c, ch, xi, ORD, AMP, BS,
+                          BC, TS, TC)
     return out_sig
 
 

@@ -27,14 +27,18 @@ exactly as on a rig.
 Integrator: the model is integrated in the shaft angle phi (dt/dphi = 1/Omega(phi)) with classical
 RK4 on a grid whose nodes fall exactly on every instant a tooth pair enters or leaves contact; the
 stiffness is smooth inside every step, so RK4 keeps its fourth order (a plain fixed time step drops
-to first order at the jumps). Outputs at the sample times are interpolated with cubic Hermite
-polynomials. The kernel is compiled with numba and loops over the batch in its inner loop.
+to first order at the jumps). The step is set by the linearised model's modes (``STABLE_STEP``,
+``ACCURATE_STEP``), with finer steps after every contact event (``EVENT_STEPS``), where the jump
+excites the stiff, overdamped bearing mode. Outputs at the sample times are interpolated with
+cubic Hermite polynomials. The kernel is compiled with numba, one configuration after another.
 
 Housing accelerometer ("housing acceleration" is not a DOF of the six-DOF model): the bearing
 forces of both gears, projected on the sensor direction, drive a few housing resonances (modal
 mass m_i, frequency f_i, damping ratio zeta_i); the sensor reads the sum of the modal
 accelerations. The default modes are illustrative values for a small test gearbox (the thesis gives
-none) and are parameters of :class:`HousingModel`.
+none) and are parameters of :class:`HousingModel`. This path and the acquisition's anti-alias filter
+are linear and time-invariant: the kernel applies them as an exact discrete filter of the
+interpolated bearing motion (:func:`_sensor_chain`), not as states of the ODE.
 """
 
 from __future__ import annotations
@@ -265,12 +269,30 @@ def natural_frequencies(pair: GearPair, mesh_stiffness_value: float) -> np.ndarr
     return np.sqrt(np.clip(w2, 0.0, None)) / (2 * math.pi)
 
 
-STABLE_STEP = 2.0
-"""Largest |lambda| h of the fastest mode (RK4's real-axis stability limit is 2.785)."""
+STABLE_STEP = 2.5
+"""Largest |lambda| h of the fastest decaying (real) mode: inside RK4's real-axis stability
+limit of 2.785, where RK4 still damps such a mode (by 0.65 per step, exact e^-2.5 = 0.08).
+The mode is the overdamped bearing mode (|lambda| = c_b / m = 1.5e5 1/s for ``seed_dynamics``);
+it is excited where the stiffness jumps, and there the grid is graded (``EVENT_STEPS``), so
+the coarse steps only see its decayed rest."""
+
+ACCURATE_STEP = 0.5
+"""Largest |lambda| h of the fastest oscillatory mode (RK4's amplitude and phase errors per step
+are about (|lambda| h)^5 / 120, 2.6e-4 here). For ``seed_dynamics`` the mesh mode
+(|lambda| = 2.8e4 1/s) is five times slower than the bearing mode and sets no limit."""
+
+EVENT_STEPS = 3
+"""Steps after every contact event (a pair entering or leaving contact: a jump of the
+stiffness, which excites the fast bearing mode) that are split into ``EVENT_SPLIT`` each, so
+that RK4 follows that mode at |lambda| h = 0.6 while it decays (by e^-7.5 over them)."""
+
+EVENT_SPLIT = 4
 
 
-def _fastest_rate(pair: GearPair, k: float, mesh_damping_ratio: float) -> float:
-    """Largest |eigenvalue| (1/s) of the linearised damped six-DOF model at stiffness k."""
+def _fastest_rates(pair: GearPair, k: float, mesh_damping_ratio: float):
+    """Largest |eigenvalue| (1/s) of the decaying (real) and of the oscillatory modes of the
+    linearised damped six-DOF model at stiffness k (an eigenvalue is oscillatory where its
+    imaginary part exceeds a tenth of its modulus)."""
     M, K = linear_matrices(pair, k)
     b = _bearings(pair)
     p, g = pair.pinion, pair.gear
@@ -279,7 +301,10 @@ def _fastest_rate(pair: GearPair, k: float, mesh_damping_ratio: float) -> float:
     C = np.diag([b[0, 2], b[0, 3], 0.0, b[1, 2], b[1, 3], 0.0]) + c_mesh / k * v
     Minv = np.linalg.inv(M)
     A = np.block([[np.zeros((6, 6)), np.eye(6)], [-Minv @ K, -Minv @ C]])
-    return float(np.max(np.abs(np.linalg.eigvals(A))))
+    lam = np.linalg.eigvals(A)
+    osc = np.abs(lam.imag) > 0.1 * np.abs(lam)
+    return (float(np.max(np.abs(lam[~osc]), initial=0.0)),
+            float(np.max(np.abs(lam[osc]), initial=0.0)))
 
 
 # ====================================================================== kernel
@@ -294,6 +319,7 @@ _P = {name: i for i, name in enumerate([
     "aa_omega2", "aa_damping1", "aa_damping2"])}
 N_FIXED = len(_P)
 N_MECH = 10  # x_p, y_p, x_g, y_g, q and their velocities
+CHAIN_MODE = 24  # reals per mode of the sensor chain (_dynamics_kernel.CHAIN_MODE)
 
 
 def _build_kernel():
@@ -345,13 +371,23 @@ def _continuous_nodes(pair, nodes):
 
 
 def _angle_grid(pair: GearPair, steps_per_mesh: int):
-    """Step nodes of one mesh cycle (pinion angle, rad) with the contact events on nodes."""
+    """Step nodes of one mesh cycle (pinion angle, rad) with the contact events on nodes.
+
+    Between two events, ``steps_per_mesh`` equal steps per mesh cycle (in proportion), the
+    first ``EVENT_STEPS`` of them after the event split into ``EVENT_SPLIT`` (the stiffness
+    jump there excites the stiff bearing mode: RK4 then follows it accurately while it
+    decays, instead of damping it at its stability limit, 8 times the DTE error)."""
     theta_m = pair.mesh_angle
     edges = _contact_events(pair) + [theta_m]
     nodes = []
     for lo, hi in zip(edges[:-1], edges[1:]):
         n = max(1, int(round(steps_per_mesh * (hi - lo) / theta_m)))
-        nodes.extend(lo + (hi - lo) * np.arange(n) / n)
+        coarse = lo + (hi - lo) * np.arange(n + 1) / n
+        m = min(EVENT_STEPS, n)
+        fine = coarse[:m, None] + (coarse[1:m + 1] - coarse[:m])[:, None] * (
+            np.arange(EVENT_SPLIT) / EVENT_SPLIT)[None]
+        nodes.extend(fine.ravel())
+        nodes.extend(coarse[m:n])
     return np.array(nodes), theta_m
 
 
@@ -721,6 +757,123 @@ class SimulationResult:
         return fig
 
 
+def _sensor_matrices(pair: GearPair, par: DynamicParameters, anti_alias_rate: float):
+    """Continuous state-space form of the housing path and the anti-alias filter (SI).
+
+    State z = (x_1, v_1, ..., x_n, v_n, y_1, v_1', y_2, v_2'): housing modal displacements and
+    velocities, then the two anti-alias sections; z' = A z + b f_s with f_s the sensor force;
+    the reading is y_2 (m/s^2). The same equations as :func:`_dynamics_kernel.deriv`'s.
+    """
+    hm = par.housing
+    n = len(hm.frequencies)
+    N = 2 * n + 4
+    A = np.zeros((N, N))
+    b = np.zeros(N)
+    acc = np.zeros(N)  # the modal accelerations' sum: acc . z + f_s sum(1 / m_i)
+    for i, (f, zeta, m) in enumerate(zip(hm.frequencies, hm.damping_ratios, hm.modal_masses)):
+        w = 2 * math.pi * f
+        A[2 * i, 2 * i + 1] = 1.0
+        A[2 * i + 1, 2 * i] = acc[2 * i] = -w * w
+        A[2 * i + 1, 2 * i + 1] = acc[2 * i + 1] = -2.0 * zeta * w
+        b[2 * i + 1] = 1.0 / m
+    wa = 2 * math.pi * hm.anti_alias_cutoff * anti_alias_rate
+    z1, z2 = math.cos(3 * math.pi / 8), math.cos(math.pi / 8)  # 4th-order Butterworth
+    j = 2 * n
+    A[j, j + 1] = 1.0
+    A[j + 1] = wa * wa * acc
+    A[j + 1, j] -= wa * wa
+    A[j + 1, j + 1] = -2.0 * z1 * wa
+    b[j + 1] = wa * wa * sum(1.0 / m for m in hm.modal_masses)
+    A[j + 2, j + 3] = 1.0
+    A[j + 3, j] = wa * wa
+    A[j + 3, j + 2] = -wa * wa
+    A[j + 3, j + 3] = -2.0 * z2 * wa
+    return A, b
+
+
+def _sensor_force_weights(pair: GearPair, par: DynamicParameters):
+    """Weights of the sensor force f_s = P + dQ/dt on (x_p, y_p, x_g, y_g): P the bearing
+    stiffness forces, Q the bearing damping coefficients times the displacements, each on the
+    sensor axis and weighted by its support's share (``HousingModel.bearing_weights``)."""
+    b = _bearings(pair)
+    wp, wg = par.housing.bearing_weights
+    sc, ss = math.cos(par.housing.sensor_angle), math.sin(par.housing.sensor_angle)
+    axis = np.array([wp * sc, wp * ss, wg * sc, wg * ss])
+    return axis * b[:, :2].ravel(), axis * b[:, 2:].ravel()
+
+
+@functools.lru_cache(maxsize=64)
+def _sensor_chain(pair: GearPair, par: DynamicParameters, rate: float, anti_alias_rate: float):
+    """The housing path and the anti-alias filter as an exact discrete filter on a uniform
+    grid of ``rate`` (Hz), in the layout of ``_dynamics_kernel._sensor_chain``.
+
+    The path is linear and time-invariant, z' = A z + b f_s with f_s = P + dQ/dt
+    (:func:`_sensor_force_weights`); with w = z - b Q it reads w' = A w + b P + A b Q and the
+    reading y_2 = c w (c b = 0: the force does not reach y_2 directly), so no derivative of the
+    input is needed. P and Q are cubic Hermite polynomials between the output instants (their
+    values and rates there, from the interpolated state), and each mode of A is propagated
+    exactly over the interval (diagonal form; the integrals of e^(lambda (T - s)) times the
+    Hermite basis by 32-point Gauss-Legendre quadrature, exact to rounding for |lambda T| below
+    about 10). One of each conjugate pair is kept (its output weight doubled).
+
+    Returns (number of modes retained, coefficient vector).
+    """
+    from scipy.linalg import matrix_balance
+
+    A, b = _sensor_matrices(pair, par, anti_alias_rate)
+    # eigenvectors of the balanced matrix (the states' scales differ by 1e12): A = T B T^-1
+    B, (scale, _) = matrix_balance(A, permute=False, separate=True)
+    lam, Vb = np.linalg.eig(B)
+    if np.linalg.cond(Vb) > 1e8:
+        raise ParameterError("housing: the housing modes and the anti-alias filter have "
+                             "(nearly) coincident poles (a housing mode with damping ratio 1, "
+                             "or at the filter's own frequency and damping): choose "
+                             "housing.frequencies or housing.damping_ratios apart from them")
+    V = scale[:, None] * Vb
+    Vinv = np.linalg.inv(Vb) / scale[None, :]
+    beta = Vinv @ np.column_stack([b, A @ b])  # modal input of P and Q
+    out_w = V[-2]  # y_2 in modal coordinates
+    keep = np.flatnonzero(lam.imag >= -1e-9 * np.abs(lam))
+    keep = keep[np.argsort(-lam[keep].imag)]
+    pos = lam[keep].imag > 1e-9 * np.abs(lam[keep])
+    # drop the conjugate of a kept pair member (imag < 0); real eigenvalues kept once
+    T = 1.0 / rate
+    x, wq = np.polynomial.legendre.leggauss(32)
+    tau = 0.5 * (x + 1.0)
+    wq = 0.5 * wq
+    basis = np.stack([2 * tau ** 3 - 3 * tau ** 2 + 1, tau ** 3 - 2 * tau ** 2 + tau,
+                      -2 * tau ** 3 + 3 * tau ** 2, tau ** 3 - tau ** 2])  # h00 h10 h01 h11
+    WP, WQ = _sensor_force_weights(pair, par)
+    nm = keep.size
+    ch = np.zeros(CHAIN_MODE * nm + 20)
+    D = np.zeros(4)
+    for q, (m, two) in enumerate(zip(keep, pos)):
+        mu = np.exp(lam[m] * T)
+        I = T * (np.exp(lam[m] * T * (1.0 - tau)) * basis) @ wq  # (4,) complex
+        bp, bq = beta[m]
+        # inputs a = (P, Q, T P', T Q'): G0 multiplies a_n, G1 a_(n+1)
+        G0 = np.array([bp * I[0], bq * I[0], bp * I[1], bq * I[1]])
+        G1 = np.array([bp * I[2], bq * I[2], bp * I[3], bq * I[3]])
+        E = mu * G1 + G0
+        w = out_w[m] * (2.0 if two else 1.0)
+        S = np.array([-bp / lam[m], -bq / lam[m]])
+        o = CHAIN_MODE * q
+        ch[o:o + 2] = mu.real, mu.imag
+        ch[o + 2:o + 10] = np.column_stack([E.real, E.imag]).ravel()
+        ch[o + 10:o + 12] = w.real, w.imag
+        ch[o + 12:o + 16] = np.column_stack([S.real, S.imag]).ravel()
+        ch[o + 16:o + 24] = np.column_stack([G1.real, G1.imag]).ravel()
+        D += (w * G1).real
+    o = CHAIN_MODE * nm
+    ch[o:o + 4] = D
+    ch[o + 4:o + 8] = WP
+    ch[o + 8:o + 12] = WQ
+    ch[o + 12:o + 16] = T * WP
+    ch[o + 16:o + 20] = T * WQ
+    ch.flags.writeable = False
+    return nm, ch
+
+
 def _operating_default(pair, operating):
     if operating is not None:
         if not isinstance(operating, Operating):
@@ -843,18 +996,17 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
                                  "configuration's speed range")
         speeds = [(lo, hi)]
     omega_max = max(s_[1] for s_ in speeds) * 2 * math.pi / 60
-    dphi_target = omega_max / (sample_rate * check_positive("substeps", substeps))
-    steps_per_mesh = max(8, int(math.ceil(pair.mesh_angle / dphi_target)))
-    # RK4 stability: |lambda| h_t <= 2 for the fastest mode (the overdamped bearing modes and
-    # the housing modes are stiff), at the slowest speed of the batch
+    substeps = check_integer("substeps", substeps, minimum=1)
+    # the step in time is set by the modes of the mechanical model at the slowest speed of the
+    # batch: RK4 stability for the decaying ones (the overdamped bearing modes are stiff), RK4
+    # accuracy for the oscillatory ones; substeps refines that grid. The housing path and the
+    # anti-alias filter are not integrated by RK4 (an exact discrete filter, _sensor_chain),
+    # and the outputs are interpolated (several per step), so neither sets the step.
     omega_min = min(s_[0] for s_ in speeds) * 2 * math.pi / 60
     k_max, k_mean = _healthy_stiffness_summary(pair, body)
-    lam = max(_fastest_rate(pair, k_max, max(p.mesh_damping_ratio for p in pars)),
-              max(2 * math.pi * f for p in pars for f in p.housing.frequencies),
-              max(2 * math.pi * p.housing.anti_alias_cutoff * (anti_alias_rate or sample_rate)
-                  for p in pars))
-    steps_per_mesh = max(steps_per_mesh, int(math.ceil(pair.mesh_angle * lam
-                                                       / (STABLE_STEP * omega_min))))
+    lam_real, lam_osc = _fastest_rates(pair, k_max, max(p.mesh_damping_ratio for p in pars))
+    steps_per_mesh = substeps * max(8, int(math.ceil(
+        pair.mesh_angle / omega_min * max(lam_real / STABLE_STEP, lam_osc / ACCURATE_STEP))))
     nodes, theta_m = _angle_grid(pair, steps_per_mesh)
     n_m = nodes.size
     hs = np.diff(np.append(nodes, theta_m))
@@ -916,14 +1068,25 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
                    + int(ph // theta_m) * n_m for ph in phis], dtype=np.int64)
 
     n_out = int(round(duration * sample_rate))
-    t_out = transient + np.arange(n_out) / sample_rate
+    # the sensor chain runs on the output grid from t = 0 on (n_pre instants before the record)
+    n_pre = int(math.floor(transient * sample_rate * (1 + 1e-12)))
+    t_all = transient + np.arange(-n_pre, n_out) / sample_rate
+    t_out = t_all[n_pre:]
     t_end = t_out[-1] + 2.0 / sample_rate
     n_steps = int(math.ceil(t_end * omega_max / hs.min())) + 2
+    chains = [_sensor_chain(pair, par, sample_rate, anti_alias_rate or sample_rate)
+              for par in pars]
+    n_modes = chains[0][0]
+    if any(nm != n_modes for nm, _ in chains):
+        raise ParameterError("all configurations' housing paths must have the same number of "
+                             "modes")
+    chain = np.ascontiguousarray(np.stack([c_ for _, c_ in chains], axis=1))  # (n_chain, B)
     return dict(terms=terms_k, n_te=n_te, state0=state0, n0=n0, nodes=nodes, hs=hs,
                 continuous=continuous,
                 n_steps=n_steps, k_h=k_h, period=period, row_start=row_start,
                 row_of_cycle=row_of_cycle, dk=dk, params=params_k, n_sp=n_sp, n_ld=n_ld,
-                housing=housing_k, t_out=t_out, ops=ops, pars=pars, theta_m=theta_m,
+                housing=housing_k, chain=chain, n_modes=n_modes, n_pre=n_pre, t_all=t_all,
+                t_out=t_out, ops=ops, pars=pars, theta_m=theta_m,
                 transient=transient, steps_per_mesh=n_m)
 
 
@@ -988,8 +1151,10 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
     transient : float
         Start-up time simulated and discarded (s).
     substeps : int
-        Integration steps per internal sample (the output rate times ``oversample``) at the
-        fastest speed; raised automatically where RK4 stability needs it.
+        Refinement of the integration grid: every step divided into ``substeps``. The grid's
+        steps follow from the linearised model's modes at the slowest speed (RK4 stability of the
+        decaying ones, accuracy of the oscillatory ones, finer after every contact event), not
+        from the sample rate.
     oversample : int
         Internal sampling rate as a multiple of ``sample_rate``; the outputs are decimated with a
         linear-phase FIR filter (the design of ``scipy.signal.resample_poly``).
@@ -1041,9 +1206,9 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
         run(prep["state0"], prep["n0"], prep["nodes"], prep["hs"], prep["continuous"],
             prep["n_steps"], prep["k_h"],
             prep["period"], prep["row_start"], prep["row_of_cycle"], prep["dk"], prep["params"],
-            *prep["terms"], prep["n_sp"], prep["n_ld"], prep["n_te"], prep["housing"],
-            prep["t_out"], buf_sig[:m], buf_state[:m] if store_state else buf_state,
-            store_state, first)
+            *prep["terms"], prep["n_sp"], prep["n_ld"], prep["n_te"], prep["chain"],
+            prep["n_modes"], prep["n_pre"], prep["t_all"], buf_sig[:m],
+            buf_state[:m] if store_state else buf_state, store_state, first)
         if oversample > 1:
             _decimate(buf_sig[:m], oversample, skip, n_final, sampled=(3,),
                       out=sig[first:first + m])
@@ -1099,7 +1264,12 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
         return angle_terms(-1, phi, BS, BC, no_table, no_table, ORD, AMP, 0, prep["n_ld"],
                            prep["n_te"], c)
 
+    segment = [0.0, 0.0]  # the segment being integrated (no jump inside it)
+
     def stiffness(phi):
+        # inside the segment, off its ends by a hair: rounding of phi near a jump at the end
+        # must not read the next step's table (DOP853 then cannot meet its tolerance)
+        phi = min(max(phi, segment[0] + 1e-12 * theta_m), segment[1] - 1e-12 * theta_m)
         cyc = int(math.floor(phi / theta_m + 1e-13))
         local = phi - cyc * theta_m
         j = min(max(int(np.searchsorted(nodes, local, side="right")) - 1, 0), n_m - 1)
@@ -1133,6 +1303,7 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
     nfev = 0
     deriv_out = np.empty_like(out)
     for lo, hi in zip(seg_edges[:-1], seg_edges[1:]):
+        segment[:] = lo, hi
         sel = (phi_out >= lo) & (phi_out < hi)
         t_eval = np.append(phi_out[sel], hi)
         sol = solve_ivp(rhs, (lo, hi), y, method=method, rtol=rtol,

@@ -129,8 +129,10 @@ def test_corrupt_shard_is_regenerated(tmp_path):
 
 
 def _cli(tmp_path, name, *extra):
+    # 32 one-instance shards: the run must still be going when the first shard is on disk
+    # (the signal is sent then); a shard takes ~30 ms, so 8 of them could all finish first
     return [sys.executable, "-m", "datagen", f"out={tmp_path / name}", *SMALL,
-            "n_instances=8", "shard_size=1", *extra]
+            "n_instances=32", "shard_size=1", *extra]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM])

@@ -139,13 +139,61 @@ def test_healthy_pair_has_no_shaft_order_sidebands(healthy, pinion_fault):
         assert np.all(side2 > 10 * side)
 
 
+def _rel_rms(a, b):
+    return float(np.sqrt(np.mean((a - b) ** 2) / np.mean(b ** 2)))
+
+
 def test_accuracy_against_solve_ivp(pair):
-    cfg = {"faults": [Crack("pinion", 0, depth=1.5e-3)]}
+    # the default acquisition's internal rate: 80 kHz with the anti-alias filter at 8 kHz;
+    # solve_ivp integrates the housing path and the filter inside the ODE, the kernel applies
+    # them as an exact discrete filter of the interpolated bearing motion
+    cfg = {"faults": [Crack("pinion", 0, depth=1.5e-3)],
+           "parameters": DynamicParameters(housing=gearsim.HousingModel(anti_alias_cutoff=0.1))}
     kw = dict(duration=0.008, transient=0.006, sample_rate=80_000.0)
     ref = reference_simulation(pair, cfg, rtol=1e-10, substeps=1, **kw)
     ours = simulate_batch(pair, [cfg], substeps=1, oversample=1, **kw)
-    err = np.sqrt(np.mean((ours["dte"][0] - ref["dte"]) ** 2) / np.mean(ref["dte"] ** 2))
-    assert err < 1e-3
+    assert _rel_rms(ours["dte"][0], ref["dte"]) < 2e-4  # 7e-5 measured
+    assert _rel_rms(ours["housing_acceleration"][0], ref["housing_acceleration"]) < 3e-3  # 1.4e-3
+
+
+def test_sensor_chain_is_exact_for_a_sinusoidal_bearing_motion(pair):
+    """The discrete housing path and anti-alias filter reproduce their frequency response:
+    y = Im[G(j w) (k_y + j w c_y) w_p X e^(j w t)] for y_p = X sin(w t), with
+    G(s) = c (sI - A)^-1 b of the continuous model."""
+    from gearsim._dynamics_kernel import _sensor_chain as step
+    from gearsim.dynamics import _sensor_chain, _sensor_force_weights, _sensor_matrices
+
+    par = DynamicParameters()
+    rate = 80_000.0
+    nm, ch = _sensor_chain(pair, par, rate, 20_000.0)
+    A, b = _sensor_matrices(pair, par, 20_000.0)
+    WP, WQ = _sensor_force_weights(pair, par)
+    t = np.arange(int(0.2 * rate)) / rate
+    for f, tol in ((1000.0, 1e-6), (3200.0, 2e-5), (7000.0, 2e-4)):
+        w = 2 * math.pi * f
+        G = np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, b)[-2]
+        expected = np.imag(G * (WP[1] + 1j * w * WQ[1]) * 1e-6 * np.exp(1j * w * t))
+        xi = np.zeros(2 * nm)
+        si = np.zeros(11)
+        y = np.empty(t.size)
+        for n, tn in enumerate(t):
+            si[1], si[6] = 1e-6 * math.sin(w * tn), 1e-6 * w * math.cos(w * tn)
+            y[n] = step(si, ch, xi, nm, n == 0)
+        tail = slice(t.size // 2, None)  # the start-up transient has decayed (e^-28)
+        assert _rel_rms(y[tail], expected[tail]) < tol, f
+
+
+def test_grid_is_graded_after_every_contact_event(pair):
+    from gearsim.dynamics import EVENT_SPLIT, EVENT_STEPS, _angle_grid, _event_nodes
+
+    nodes, theta_m = _angle_grid(pair, 120)
+    hs = np.diff(np.append(nodes, theta_m))
+    for j in _event_nodes(pair, nodes, theta_m):
+        fine = hs[j:j + EVENT_STEPS * EVENT_SPLIT]
+        assert np.allclose(fine, fine[0]) and hs[j + EVENT_STEPS * EVENT_SPLIT] == pytest.approx(
+            EVENT_SPLIT * fine[0], rel=1e-6)
+    # the coarse steps: 120 per mesh cycle in proportion to the zones
+    assert nodes.size == 120 + 2 * EVENT_STEPS * (EVENT_SPLIT - 1)
 
 
 def test_fourth_order_convergence(pair):
