@@ -100,7 +100,7 @@ def main(batch=256, duration=0.5):
     grid = dict(duration=0.1, transient=0.05, grid_speed_range=(788.0, 1218.0))
     housing_error = {}
     for rpm in (800.0, 1200.0):
-        c = {**cfg, "operating": gearsim.Operating(speed_rpm=rpm)}
+        c = {"faults": cfg["faults"], "operating": gearsim.Operating(speed_rpm=rpm)}
         ref = simulate_batch(pair, [c], substeps=8, **grid)["housing_acceleration"][0]
         housing_error[rpm] = rel_rms(simulate_batch(pair, [c], **grid)["housing_acceleration"][0],
                                      ref)
