@@ -75,16 +75,19 @@ def _involute_alpha_at_height(gear: Gear, y):
     """Foot angle alpha of the involute point at centreline height ``y`` (bisection, vectorised)."""
     y = np.asarray(y, dtype=float)
     r_b, a2 = gear.base_radius, gear.base_half_angle
-    if y.ndim == 0:  # one height: the same bisection in scalar arithmetic (50x faster)
-        target = float(y)
-        lo, hi = a2 - math.sqrt((gear.addendum_radius / r_b) ** 2 - 1) - 0.2, a2
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if r_b * (math.cos(mid) - (a2 - mid) * math.sin(mid)) > target:
-                lo = mid
-            else:
-                hi = mid
-        return np.float64(0.5 * (lo + hi))
+    if y.size <= 8:  # a few heights: the same bisection in scalar arithmetic (50x faster each)
+        out = np.empty(y.shape)
+        flat = out.reshape(-1)
+        for i, target in enumerate(y.ravel().tolist()):
+            lo, hi = a2 - math.sqrt((gear.addendum_radius / r_b) ** 2 - 1) - 0.2, a2
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                if r_b * (math.cos(mid) - (a2 - mid) * math.sin(mid)) > target:
+                    lo = mid
+                else:
+                    hi = mid
+            flat[i] = 0.5 * (lo + hi)
+        return out if y.ndim else np.float64(flat[0])
     lo = np.full_like(y, a2 - math.sqrt((gear.addendum_radius / r_b) ** 2 - 1) - 0.2)
     hi = np.full_like(y, a2)
     for _ in range(24):  # bracket to ~1e-8 rad
