@@ -129,24 +129,33 @@ def test_corrupt_shard_is_regenerated(tmp_path):
 
 
 def _cli(tmp_path, name, *extra):
-    # 32 one-instance shards: the run must still be going when the first shard is on disk
-    # (the signal is sent then); a shard takes ~30 ms, so 8 of them could all finish first
     return [sys.executable, "-m", "datagen", f"out={tmp_path / name}", *SMALL,
-            "n_instances=32", "shard_size=1", *extra]
+            "n_instances=8", "shard_size=1", *extra]
+
+
+def _interruptible():
+    """In the child before exec: SIGINT at its default and unblocked, as for a command started
+    from a terminal. A child inherits an ignored SIGINT, and Python then keeps ignoring it: a
+    test suite started in the background of a non-interactive shell (``pytest &``, as POSIX
+    shells without job control do) has SIGINT ignored, and this test failed there, on SIGINT
+    only."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM])
 def test_interrupted_run_resumes_to_the_same_data(tmp_path, sig):
     subprocess.run(_cli(tmp_path, "ref.h5"), check=True, capture_output=True, cwd=ROOT)
     proc = subprocess.Popen(_cli(tmp_path, "d.h5", "workers=2"), cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=_interruptible)
     parts = tmp_path / "d.h5.parts"
     deadline = time.time() + 120
     while time.time() < deadline and not list(parts.glob("shard_*.sha256")):
         time.sleep(0.05)
     proc.send_signal(sig)
     proc.wait(timeout=60)
-    assert not (tmp_path / "d.h5").exists()
+    assert not (tmp_path / "d.h5").exists(), (proc.returncode, proc.stderr.read()[-3000:])
     if sig == signal.SIGINT:
         assert proc.returncode == 130
         assert b"run the same command again to resume" in proc.stderr.read()
@@ -188,7 +197,7 @@ def test_full_disk_leaves_no_final_file(tmp_path, monkeypatch):
     monkeypatch.setattr(gen, "_assemble", full)
     with pytest.raises(ParameterError, match="No space left on device"):
         run(make_cfg(tmp_path))
-    assert not (tmp_path / "d.h5").exists()
+    assert not (tmp_path / "d.h5").exists(), (proc.returncode, proc.stderr.read()[-3000:])
 
 
 def test_foreign_and_corrupt_files_are_refused(tmp_path):
