@@ -197,7 +197,7 @@ def test_full_disk_leaves_no_final_file(tmp_path, monkeypatch):
     monkeypatch.setattr(gen, "_assemble", full)
     with pytest.raises(ParameterError, match="No space left on device"):
         run(make_cfg(tmp_path))
-    assert not (tmp_path / "d.h5").exists(), (proc.returncode, proc.stderr.read()[-3000:])
+    assert not (tmp_path / "d.h5").exists()
 
 
 def test_foreign_and_corrupt_files_are_refused(tmp_path):
