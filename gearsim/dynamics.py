@@ -526,11 +526,13 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     tip give jumps or kinks): the cycle is cut at both (:func:`_fault_edge_angles`). Each piece
     is evaluated exactly at 9 Chebyshev-Lobatto points; where that interpolant and the one on
     every other point agree at the stage angles within ``INTERPOLATION_TOLERANCE * k_scale`` it
-    is used. The pieces that fail get the points in between (the rules are nested: 17, then 33
-    points) and the same test; the stage angles of the pieces that fail at 33 points (a
-    non-smooth piece, e.g. an elliptical spall's edge), and of pieces with no more stage angles
-    than 9, are evaluated exactly. At most four calls of :func:`gearsim.mesh_stiffness` per
-    configuration.
+    is used. The pieces that fail get the points in between for the 33-point rule (nested;
+    against the 17-point rule on every other point) and the same test: one call instead of two
+    for the 17- and the 33-point rounds, since a call of the slice model costs more than its
+    points (crack tables 11.9 -> 9.3 ms, the same to 6e-6 of the peak stiffness). The stage
+    angles of the pieces that fail at 33 points (a non-smooth piece, e.g. an elliptical spall's
+    edge), and of pieces with no more stage angles than 9, are evaluated exactly. At most three
+    calls of :func:`gearsim.mesh_stiffness` per configuration.
     """
     n = nodes.size
     eps = 1e-9 * theta_m
@@ -546,7 +548,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
         cuts = cuts[np.concatenate([[True], np.diff(cuts) > 4 * eps])]
         for lo, hi in zip(cuts[:-1], cuts[1:]):
             sel = (local >= lo) & (local < hi)
-            m = 8  # 9 points; refined to 17 and 33 where needed
+            m = 8  # 9 points; refined to 33 where needed
             if sel.sum() <= m + 1:
                 if sel.any():
                     exact.append((ci, sel))
@@ -558,11 +560,12 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
         return cycles[ci] * theta_m + (lo + eps) + (hi - lo - 2 * eps) * points
 
     short, exact = exact, []  # evaluated exactly, in the first round's call
-    for refine in (False, True, True):  # 9, 17, 33 points
+    for refine in (1, 4):  # 9, then 33 points (a call costs more than its points)
         if not pending:
             break
         # new points: the whole rule, or (refining) the ones between the old rule's points
-        new = [_lobatto(2 * p[4])[0][1::2] if refine else _lobatto(p[4])[0] for p in pending]
+        new = [np.delete(_lobatto(refine * p[4])[0], np.s_[::refine]) if refine > 1
+               else _lobatto(p[4])[0] for p in pending]
         k_new = mesh_stiffness(pair, faults=faults, body=body, angles=np.concatenate(
             [angles(p, x) for p, x in zip(pending, new)]
             + [cycles[ci] * theta_m + local[sel] for ci, sel in short])).stiffness
@@ -574,10 +577,12 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
         short = []
         for i, p in enumerate(pending):
             kv = k_new[starts[i]:starts[i + 1]]
-            if refine:
-                values = np.empty(2 * p[4] + 1)
-                values[::2], values[1::2] = p[5], kv
-                p[4], p[5] = 2 * p[4], values
+            if refine > 1:
+                values = np.empty(refine * p[4] + 1)
+                old = np.zeros(values.size, dtype=bool)
+                old[::refine] = True
+                values[old], values[~old] = p[5], kv
+                p[4], p[5] = refine * p[4], values
             else:
                 p[5] = kv
         # every pending piece has the same rule here: test them all at once
