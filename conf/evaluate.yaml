@@ -1,4 +1,5 @@
 # python -m train.evaluate checkpoint=PATH data.path=FILE [data.split=test|val|train|all]
+# checkpoint=[PATH1,PATH2]: the ensemble of the checkpoints (mean class probabilities)
 checkpoint: ???
 data:
   path: ???

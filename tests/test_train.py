@@ -147,6 +147,31 @@ def test_predict_bad_recordings(trained, dataset, tmp_path):
         trained, rec, 20000.0, rpm=5000.0)["warning"]
 
 
+def test_an_ensemble_is_evaluated_on_its_mean_probabilities(trained, dataset, tmp_path):
+    from sklearn.metrics import confusion_matrix
+
+    from train.data import TASKS, GearWindows, split_indices
+    from train.engine import _loader, _predict
+
+    run(train_cfg(dataset, tmp_path / "b", "trainer.max_epochs=1", "seed=1"))
+    other = tmp_path / "b" / "best.pt"
+    assert evaluate([trained, trained], dataset, "test") == evaluate(trained, dataset, "test")
+    both = evaluate([trained, other], dataset, "test")
+    assert both == evaluate([other, trained], dataset, "test")
+    probs = []
+    for c in (trained, other):
+        model, ck = load_checkpoint(c)
+        ds = GearWindows(dataset, split_indices(dataset, "test"), ck["mean"], ck["std"])
+        _, p, truth = _predict(model, _loader(ds, 64, False, 0, 0), torch.device("cpu"))
+        probs.append(p)
+    for t in TASKS:
+        expected = np.argmax(probs[0][t] + probs[1][t], axis=1)
+        labels = list(range(len(both[t]["confusion"])))
+        assert both[t]["confusion"] == confusion_matrix(truth[t], expected, labels=labels).tolist()
+    with pytest.raises(ParameterError, match="non-empty list"):
+        evaluate([], dataset, "test")
+
+
 def test_ingest_then_evaluate(trained, dataset, tmp_path):
     from datagen.ingest import ingest
     _recording(tmp_path, dataset, "csv")

@@ -152,15 +152,30 @@ def load_checkpoint(path, map_location="cpu"):
 
 
 def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dict:
-    """Metrics of a checkpoint on a dataset split; figures written to ``out_dir`` if given."""
-    model, ck = load_checkpoint(checkpoint)
+    """Metrics of a checkpoint on a dataset split; figures written to ``out_dir`` if given.
+
+    ``checkpoint`` may be a sequence of checkpoints: an ensemble, whose class probabilities
+    are the mean of the members' (each with its own normalisation statistics); the metrics
+    are those of its most probable classes. Every member must read the dataset's windows.
+    """
+    paths = [checkpoint] if isinstance(checkpoint, (str, Path)) else list(checkpoint)
+    if not paths:
+        raise ParameterError("checkpoint: give a path, or a non-empty list of paths")
     info = check_dataset(path)
-    if info["samples"] != ck["window_samples"] or len(info["channels"]) != ck["in_channels"]:
-        raise DatasetError(f"{path}: windows of {info['samples']} samples x "
-                           f"{len(info['channels'])} channels, the checkpoint expects "
-                           f"{ck['window_samples']} x {ck['in_channels']}")
-    ds = GearWindows(path, split_indices(path, split), ck["mean"], ck["std"])
-    pred, _, truth = _predict(model, _loader(ds, batch_size, False, 0, 0), torch.device("cpu"))
+    idx = split_indices(path, split)
+    mean_probs, truth = None, None
+    for c in paths:
+        model, ck = load_checkpoint(c)
+        if info["samples"] != ck["window_samples"] or len(info["channels"]) != ck["in_channels"]:
+            raise DatasetError(f"{path}: windows of {info['samples']} samples x "
+                               f"{len(info['channels'])} channels, the checkpoint {c} expects "
+                               f"{ck['window_samples']} x {ck['in_channels']}")
+        ds = GearWindows(path, idx, ck["mean"], ck["std"])
+        _, probs, truth = _predict(model, _loader(ds, batch_size, False, 0, 0),
+                                   torch.device("cpu"))
+        mean_probs = probs if mean_probs is None else {
+            t: mean_probs[t] + probs[t] for t in TASKS}
+    pred = {t: np.argmax(mean_probs[t], axis=1) for t in TASKS}
     m = _metrics(pred, truth)
     if out_dir is not None:
         out_dir = Path(out_dir)

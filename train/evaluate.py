@@ -1,4 +1,8 @@
-"""``python -m train.evaluate checkpoint=PATH data.path=FILE [data.split=...]``."""
+"""``python -m train.evaluate checkpoint=PATH data.path=FILE [data.split=...]``.
+
+``checkpoint=[A,B,...]`` evaluates the ensemble of those checkpoints (mean class
+probabilities).
+"""
 
 import json
 
@@ -13,7 +17,10 @@ from .engine import evaluate
 @hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
 @exit_on_parameter_error
 def main(cfg: DictConfig) -> None:
-    m = evaluate(cfg.checkpoint, cfg.data.path, cfg.data.split, out_dir=cfg.out_dir)
+    checkpoint = cfg.checkpoint
+    if not isinstance(checkpoint, str):  # a list: an ensemble
+        checkpoint = [str(c) for c in checkpoint]
+    m = evaluate(checkpoint, cfg.data.path, cfg.data.split, out_dir=cfg.out_dir)
     print(json.dumps({t: {"accuracy": v["accuracy"], "macro_f1": v["macro_f1"]}
                       for t, v in m.items()}))
 
