@@ -98,8 +98,8 @@ def mech_deriv(s, k, damping, omega, inv, domega, t_g, e, de, c, out):
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def deriv(s, k, damping, omega, inv, domega, t_g, e, de, c, out, nh, hk, hc, hinv):
     """d state / d phi of the whole model of one sample, the housing path and the sensor's
-    anti-alias filter in the ODE (states 11 on): the form :func:`gearsim.dynamics.reference_simulation`
-    integrates. Returns (delta, F).
+    anti-alias filter in the ODE (states 11 on): the form that
+    :func:`gearsim.dynamics.reference_simulation` integrates. Returns (delta, F).
 
     The mechanical part is :func:`mech_deriv`. The housing modes are given by hk = omega_i^2,
     hc = 2 zeta_i omega_i and hinv = 1 / m_i. The batched kernel does not integrate these

@@ -319,7 +319,6 @@ _P = {name: i for i, name in enumerate([
     "aa_omega2", "aa_damping1", "aa_damping2"])}
 N_FIXED = len(_P)
 N_MECH = 10  # x_p, y_p, x_g, y_g, q and their velocities
-CHAIN_MODE = 24  # reals per mode of the sensor chain (_dynamics_kernel.CHAIN_MODE)
 
 
 def _build_kernel():
@@ -824,6 +823,8 @@ def _sensor_chain(pair: GearPair, par: DynamicParameters, rate: float, anti_alia
     Returns (number of modes retained, coefficient vector).
     """
     from scipy.linalg import matrix_balance
+
+    from ._dynamics_kernel import CHAIN_MODE  # the layout the kernel reads
 
     A, b = _sensor_matrices(pair, par, anti_alias_rate)
     # eigenvectors of the balanced matrix (the states' scales differ by 1e12): A = T B T^-1
