@@ -183,6 +183,15 @@ def test_sensor_chain_is_exact_for_a_sinusoidal_bearing_motion(pair):
         assert _rel_rms(y[tail], expected[tail]) < tol, f
 
 
+def test_a_housing_path_that_cannot_be_diagonalised_is_a_clear_error(pair):
+    # a critically damped housing mode is a double pole: no modal form of the exact filter
+    par = DynamicParameters(housing=gearsim.HousingModel(damping_ratios=(1.0, 0.03, 0.03)))
+    with pytest.raises(ParameterError, match="housing.*damping_ratios"):
+        simulate_batch(pair, [{"parameters": par}], duration=0.01)
+    with pytest.raises(ParameterError, match="substeps"):
+        simulate_batch(pair, [{}], duration=0.01, substeps=1.5)
+
+
 def test_grid_is_graded_after_every_contact_event(pair):
     from gearsim.dynamics import EVENT_SPLIT, EVENT_STEPS, _angle_grid, _event_nodes
 
