@@ -21,6 +21,7 @@ c mod z_g, so pinion tooth i meets the gear teeth i, i + z_p, ... (mod z_g).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Sequence
 
@@ -226,8 +227,9 @@ class MeshStiffness:
         return fig
 
 
-def _pair_compliances(pair: GearPair, position, body: str, nodes: int):
-    """Own compliances of pairs at line-of-action ``position`` (any shape), by component."""
+def _pair_compliances_direct(pair: GearPair, position, body: str, nodes: int):
+    """Own compliances of healthy pairs at line-of-action ``position`` (any shape), by
+    component, from the energy integrals."""
     p, g = pair.pinion, pair.gear
     roll_p = position / p.base_radius
     roll_g = (pair.line_of_action_length - position) / g.base_radius
@@ -240,6 +242,72 @@ def _pair_compliances(pair: GearPair, position, body: str, nodes: int):
         out[f"{name}_torsion"] = np.zeros(position.shape)
         out[f"{name}_body"] = _body_self(member, roll, body)
     return out, roll_p, roll_g
+
+
+HEALTHY_TABLE_POINTS = 64
+"""Chebyshev-Lobatto points of the healthy pair compliances over the path of contact."""
+
+HEALTHY_TABLE_TOLERANCE = 1e-11
+"""Largest error of that interpolant (relative to each component's largest value), checked
+at the midpoints between its points when it is built; a pair whose compliances it does not
+reach is evaluated directly."""
+
+
+@functools.lru_cache(maxsize=32)
+def _healthy_table(pair: GearPair, body: str, nodes: int):
+    """Chebyshev interpolant of the healthy pair compliances over the path of contact, or None.
+
+    The compliances are smooth (analytic) functions of the contact position; the slice model
+    of a faulty pair calls for its healthy pairs and mates at a few dozen new positions each
+    time, and at those sizes the integrals cost their numpy calls, not their arithmetic. The
+    interpolant is checked against the integrals when it is built (``HEALTHY_TABLE_TOLERANCE``).
+    """
+    lo, hi = pair.start_of_contact, pair.end_of_contact
+    i = np.arange(HEALTHY_TABLE_POINTS + 1)
+    x = np.cos(np.pi * i / HEALTHY_TABLE_POINTS)[::-1]  # on [-1, 1], increasing
+    w = np.where(i % 2 == 0, 1.0, -1.0)
+    w[0] *= 0.5
+    w[-1] *= 0.5
+    pos = lo + 0.5 * (hi - lo) * (x + 1.0)
+    values, _, _ = _pair_compliances_direct(pair, pos, body, nodes)
+    names = [k for k in values if k != "hertz"]
+    table = (lo, hi, x, w, names, np.stack([values[k] for k in names]))
+    mid = 0.5 * (pos[1:] + pos[:-1])
+    exact, _, _ = _pair_compliances_direct(pair, mid, body, nodes)
+    approx = _interpolate_healthy(table, mid)
+    for k in names:
+        scale = np.max(np.abs(values[k]))
+        if scale > 0 and np.max(np.abs(approx[k] - exact[k])) > HEALTHY_TABLE_TOLERANCE * scale:
+            return None
+    return table
+
+
+def _interpolate_healthy(table, position):
+    """The components of ``table`` at ``position`` (1-D, inside its range), barycentric."""
+    lo, hi, x, w, names, vals = table
+    t = (2.0 * position - (lo + hi)) / (hi - lo)
+    d = t[:, None] - x[None, :]
+    exact = d == 0.0
+    c = w / np.where(exact, 1.0, d)
+    c[exact.any(axis=1)] = exact[exact.any(axis=1)]  # on a point: its value
+    out = (c @ vals.T) / c.sum(axis=1)[:, None]
+    return {k: out[:, j] for j, k in enumerate(names)}
+
+
+def _pair_compliances(pair: GearPair, position, body: str, nodes: int):
+    """Own compliances of healthy pairs at line-of-action ``position`` (any shape), by component:
+    from the checked interpolant of :func:`_healthy_table` on the path of contact, else from the
+    integrals."""
+    position = np.asarray(position, dtype=float)
+    table = _healthy_table(pair, body, nodes)
+    inside = (position >= table[0]) & (position <= table[1]) if table is not None else False
+    if table is None or not np.all(inside):
+        return _pair_compliances_direct(pair, position, body, nodes)
+    flat = _interpolate_healthy(table, position.ravel())
+    out = {"hertz": np.full(position.shape, 1.0 / hertz_stiffness_constant(pair))}
+    out.update({k: v.reshape(position.shape) for k, v in flat.items()})
+    return (out, position / pair.pinion.base_radius,
+            (pair.line_of_action_length - position) / pair.gear.base_radius)
 
 
 def _body_self(member, roll, body, root_factor=1.0):
@@ -264,17 +332,18 @@ def _faulty_pair_compliances(pair: GearPair, teeth, position, body: str, nodes: 
     roll = {"pinion": position / pair.pinion.base_radius,
             "gear": (pair.line_of_action_length - position) / pair.gear.base_radius}
     per_slice = {}
+    healthy = None
     contact = np.ones(position.shape + (S,))
     for name in MEMBERS:
         member = getattr(pair, name)
         ft = teeth.get(name)
-        if ft is None:
-            tc = tooth_compliance(member, roll[name], nodes=nodes)
-            for c in ("bending", "shear", "axial"):
-                per_slice[f"{name}_{c}"] = np.repeat(getattr(tc, c)[..., None] * S, S, axis=-1)
+        if ft is None:  # the healthy mate: its compliances, in parallel slices
+            healthy = healthy if healthy is not None else _pair_compliances(
+                pair, position, body, nodes)[0]
+            for c in ("bending", "shear", "axial", "body"):
+                per_slice[f"{name}_{c}"] = np.repeat(healthy[f"{name}_{c}"][..., None] * S, S,
+                                                     axis=-1)
             per_slice[f"{name}_torsion"] = np.zeros(position.shape + (S,))
-            per_slice[f"{name}_body"] = np.repeat(
-                _body_self(member, roll[name], body)[..., None] * S, S, axis=-1)
             continue
         fc = ft.compliance(roll[name], nodes=nodes, contact_gap=contact_gap)
         for c in TOOTH_COMPONENTS:
