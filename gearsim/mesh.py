@@ -300,8 +300,7 @@ def _pair_compliances(pair: GearPair, position, body: str, nodes: int):
     integrals."""
     position = np.asarray(position, dtype=float)
     table = _healthy_table(pair, body, nodes)
-    inside = (position >= table[0]) & (position <= table[1]) if table is not None else False
-    if table is None or not np.all(inside):
+    if table is None or np.any((position < table[0]) | (position > table[1])):
         return _pair_compliances_direct(pair, position, body, nodes)
     flat = _interpolate_healthy(table, position.ravel())
     out = {"hertz": np.full(position.shape, 1.0 / hertz_stiffness_constant(pair))}
