@@ -167,3 +167,18 @@ def test_components_and_outputs(tmp_path, validation_pair):
     ax = r.plot()
     ax.figure.savefig(tmp_path / "k.png")
     assert (tmp_path / "k.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("preset", ["seed_dynamics", "seed_validation"])
+def test_healthy_interpolant_equals_the_energy_integrals(preset):
+    from gearsim.mesh import _healthy_table, _pair_compliances, _pair_compliances_direct
+
+    pair = gearsim.preset(preset)
+    assert _healthy_table(pair, "improved", 24) is not None
+    pos = np.random.default_rng(3).uniform(pair.start_of_contact, pair.end_of_contact, 300)
+    for where in (pos, np.append(pos, pair.end_of_contact + 1e-4)):  # the second: integrals
+        fast, roll_p, _ = _pair_compliances(pair, where, "improved", 24)
+        exact, roll_p0, _ = _pair_compliances_direct(pair, where, "improved", 24)
+        assert np.array_equal(roll_p, roll_p0)
+        for k, v in exact.items():
+            assert np.max(np.abs(fast[k] - v)) <= 1e-11 * np.max(np.abs(v)), k
