@@ -839,10 +839,10 @@ def _sensor_chain(pair: GearPair, par: DynamicParameters, rate: float, anti_alia
     Vinv = np.linalg.inv(Vb) / scale[None, :]
     beta = Vinv @ np.column_stack([b, A @ b])  # modal input of P and Q
     out_w = V[-2]  # y_2 in modal coordinates
+    # one of each conjugate pair (imag > 0: its output weight doubled); real eigenvalues once
     keep = np.flatnonzero(lam.imag >= -1e-9 * np.abs(lam))
     keep = keep[np.argsort(-lam[keep].imag)]
     pos = lam[keep].imag > 1e-9 * np.abs(lam[keep])
-    # drop the conjugate of a kept pair member (imag < 0); real eigenvalues kept once
     T = 1.0 / rate
     x, wq = np.polynomial.legendre.leggauss(32)
     tau = 0.5 * (x + 1.0)
