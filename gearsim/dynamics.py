@@ -53,6 +53,7 @@ import numpy as np
 from ._validation import (ParameterError, check_integer, check_nonnegative, check_positive,
                           check_range)
 from .geometry import GearPair
+from ._chebyshev import barycentric, lobatto
 from .mesh import mesh_stiffness
 from .presets import OPERATING_POINTS
 
@@ -431,33 +432,6 @@ crosses one of its panel edges (the pieces are not cut there), so a tighter tole
 smooth pieces to exact evaluation for differences within the model's own discretisation."""
 
 
-@functools.lru_cache(maxsize=None)
-def _lobatto(n):
-    """Chebyshev-Lobatto points on [0, 1] (n + 1 of them) and their barycentric weights."""
-    i = np.arange(n + 1)
-    x = 0.5 * (1.0 - np.cos(np.pi * i / n))
-    w = np.where(i % 2 == 0, 1.0, -1.0)
-    w[0] *= 0.5
-    w[-1] *= 0.5
-    x.flags.writeable = False
-    w.flags.writeable = False
-    return x, w
-
-
-def _barycentric(x_nodes, w, values, x):
-    """Barycentric interpolation of ``values`` at ``x_nodes`` (weights ``w``) to points x.
-
-    ``values`` is (nodes,), or (points, nodes): one set of node values per point."""
-    d = x[:, None] - x_nodes[None, :]
-    exact = d == 0.0
-    c = w / np.where(exact, 1.0, d)
-    rows = values if values.ndim == 2 else np.broadcast_to(values, c.shape)
-    p = np.einsum("ij,ij->i", c, rows) / c.sum(axis=1)
-    hit = np.flatnonzero(exact.any(axis=1))
-    p[hit] = rows[hit, np.argmax(exact[hit], axis=1)]
-    return p
-
-
 @functools.lru_cache(maxsize=64)
 def _roll_height_table(gear):
     """Involute roll angles (0 to the tip) and the centreline heights of their contact points."""
@@ -563,8 +537,8 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
         if not pending:
             break
         # new points: the whole rule, or (refining) the ones between the old rule's points
-        new = [np.delete(_lobatto(refine * p[4])[0], np.s_[::refine]) if refine > 1
-               else _lobatto(p[4])[0] for p in pending]
+        new = [np.delete(lobatto(refine * p[4])[0], np.s_[::refine]) if refine > 1
+               else lobatto(p[4])[0] for p in pending]
         k_new = mesh_stiffness(pair, faults=faults, body=body, angles=np.concatenate(
             [angles(p, x) for p, x in zip(pending, new)]
             + [cycles[ci] * theta_m + local[sel] for ci, sel in short])).stiffness
@@ -586,13 +560,13 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
                 p[5] = kv
         # every pending piece has the same rule here: test them all at once
         m = pending[0][4]
-        x_n, w_n = _lobatto(m)
+        x_n, w_n = lobatto(m)
         counts = np.array([int(p[3].sum()) for p in pending])
         u = np.concatenate([(local[p[3]] - (p[1] + eps)) / (p[2] - p[1] - 2 * eps)
                             for p in pending])
         rows = np.stack([p[5] for p in pending])[np.repeat(np.arange(len(pending)), counts)]
-        p_n = _barycentric(x_n, w_n, rows, u)
-        p_half = _barycentric(x_n[::2], _lobatto(m // 2)[1], rows[:, ::2], u)
+        p_n = barycentric(x_n, w_n, rows, u)
+        p_half = barycentric(x_n[::2], lobatto(m // 2)[1], rows[:, ::2], u)
         first = np.concatenate([[0], np.cumsum(counts)[:-1]])
         worst = np.maximum.reduceat(np.abs(p_n - p_half), first)
         failed = []

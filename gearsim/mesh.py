@@ -27,6 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ._chebyshev import barycentric_matrix, lobatto
 from ._validation import ParameterError, check_choice, check_integer, check_positive
 from .body import BodyCouplingModel, body_compliance, sainsot_coefficients
 from .faults import Crack, faults_from_list
@@ -263,12 +264,8 @@ def _healthy_table(pair: GearPair, body: str, nodes: int):
     interpolant is checked against the integrals when it is built (``HEALTHY_TABLE_TOLERANCE``).
     """
     lo, hi = pair.start_of_contact, pair.end_of_contact
-    i = np.arange(HEALTHY_TABLE_POINTS + 1)
-    x = np.cos(np.pi * i / HEALTHY_TABLE_POINTS)[::-1]  # on [-1, 1], increasing
-    w = np.where(i % 2 == 0, 1.0, -1.0)
-    w[0] *= 0.5
-    w[-1] *= 0.5
-    pos = lo + 0.5 * (hi - lo) * (x + 1.0)
+    x, w = lobatto(HEALTHY_TABLE_POINTS)  # on [0, 1]
+    pos = lo + (hi - lo) * x
     values, _, _ = _pair_compliances_direct(pair, pos, body, nodes)
     names = [k for k in values if k != "hertz"]
     table = (lo, hi, x, w, names, np.stack([values[k] for k in names]))
@@ -285,12 +282,7 @@ def _healthy_table(pair: GearPair, body: str, nodes: int):
 def _interpolate_healthy(table, position):
     """The components of ``table`` at ``position`` (1-D, inside its range), barycentric."""
     lo, hi, x, w, names, vals = table
-    t = (2.0 * position - (lo + hi)) / (hi - lo)
-    d = t[:, None] - x[None, :]
-    exact = d == 0.0
-    c = w / np.where(exact, 1.0, d)
-    c[exact.any(axis=1)] = exact[exact.any(axis=1)]  # on a point: its value
-    out = (c @ vals.T) / c.sum(axis=1)[:, None]
+    out = barycentric_matrix(x, w, (position - lo) / (hi - lo)) @ vals.T
     return {k: out[:, j] for j, k in enumerate(names)}
 
 
