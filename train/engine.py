@@ -163,7 +163,7 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
         raise ParameterError("checkpoint: give a path, or a non-empty list of paths")
     info = check_dataset(path)
     idx = split_indices(path, split)
-    mean_probs, truth = None, None
+    summed, truth = None, None  # the members' probabilities summed: the mean's argmax
     for c in paths:
         model, ck = load_checkpoint(c)
         if info["samples"] != ck["window_samples"] or len(info["channels"]) != ck["in_channels"]:
@@ -173,9 +173,8 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
         ds = GearWindows(path, idx, ck["mean"], ck["std"])
         _, probs, truth = _predict(model, _loader(ds, batch_size, False, 0, 0),
                                    torch.device("cpu"))
-        mean_probs = probs if mean_probs is None else {
-            t: mean_probs[t] + probs[t] for t in TASKS}
-    pred = {t: np.argmax(mean_probs[t], axis=1) for t in TASKS}
+        summed = probs if summed is None else {t: summed[t] + probs[t] for t in TASKS}
+    pred = {t: np.argmax(summed[t], axis=1) for t in TASKS}
     m = _metrics(pred, truth)
     if out_dir is not None:
         out_dir = Path(out_dir)
