@@ -172,6 +172,41 @@ def test_an_ensemble_is_evaluated_on_its_mean_probabilities(trained, dataset, tm
         evaluate([], dataset, "test")
 
 
+def test_evaluation_breaks_the_accuracy_down_by_severity_and_snr(trained, dataset, tmp_path):
+    # the clean tiny set has no noise: no breakdown; with SNRs written into a copy's instance
+    # table, the bands (5 dB) hold every test window once and their window-weighted accuracy
+    # is the overall one; a hand-made case gives its known rows
+    import shutil
+
+    import h5py
+
+    from train.engine import _by_snr
+    assert "by_snr" not in evaluate(trained, dataset, "test")
+    noisy = tmp_path / "noisy.h5"
+    shutil.copy(dataset, noisy)
+    with h5py.File(noisy, "r+") as f:
+        n = f["instances/snr_db"].shape[0]
+        f["instances/snr_db"][...] = np.linspace(3.0, 28.0, n)
+    m = evaluate(trained, noisy, "test", out_dir=tmp_path / "ev")
+    rows = m["by_snr"]["rows"]
+    total = sum(r["windows"] for r in rows)
+    assert total == sum(map(sum, m["fault_type"]["confusion"]))
+    assert sum(r["fault_type_accuracy"] * r["windows"] for r in rows) / total == pytest.approx(
+        m["fault_type"]["accuracy"])
+    assert m["by_snr"]["band_edges_db"][0] == 0.0 and np.all(
+        np.diff(m["by_snr"]["band_edges_db"]) == 5.0)
+    assert (tmp_path / "ev" / "by_snr_noisy_test.png").exists()
+
+    truth = {"fault_type": np.array([0, 1, 1, 2, 2, 3]), "severity": np.array([0, 1, 1, 1, 2, 2])}
+    pred = {"fault_type": np.array([0, 0, 1, 2, 2, 0])}
+    by = _by_snr(pred, truth, np.array([12.0, 11.0, 24.0, 13.0, 21.0, 22.0]))
+    assert by["band_edges_db"] == [10.0, 15.0, 20.0, 25.0]
+    got = {(r["severity"], r["snr_db"][0]): (r["windows"], r["fault_type_accuracy"],
+                                             r["called_healthy"]) for r in by["rows"]}
+    assert got == {("0", 10.0): (1, 1.0, 1.0), ("1", 10.0): (2, 0.5, 0.5),
+                   ("1", 20.0): (1, 1.0, 0.0), ("2", 20.0): (2, 0.5, 0.5)}
+
+
 def test_ingest_then_evaluate(trained, dataset, tmp_path):
     from datagen.ingest import ingest
     _recording(tmp_path, dataset, "csv")
@@ -331,6 +366,40 @@ def test_whitening_finds_a_burst_under_strong_shaft_order_lines():
     assert abs(int(w.abs().argmax()) - at) <= 2
     assert float(w.pow(2).mean()) == pytest.approx(1.0, rel=1e-5)
     assert float(torch.fft.rfft(w)[26].abs()) < 1e-6 * float(torch.fft.rfft(w).abs().max())
+
+
+def test_line_clipping_cuts_shaft_order_lines_to_the_noise_and_keeps_a_burst():
+    # the same burst under three lines 10 to 17 times its height: clipped at 3 times the
+    # median order magnitude the lines fall to the noise's level, the burst keeps its height
+    # and place (in the signal's own units), and on white noise alone the clipping touches
+    # about the Rayleigh share 2^-9 of the orders
+    import math
+    from train.models import LINE_CLIP, clip_lines, minus_mesh_average
+    n = 1040
+    th = torch.arange(n, dtype=torch.float64) * 2 * math.pi / n
+    gen = torch.Generator().manual_seed(0)
+    burst = 0.3 * torch.exp(-0.5 * ((th - 2.0) / 0.02) ** 2)
+    lines = 5 * torch.sin(3 * th) + 4 * torch.sin(11 * th + 1) + 3 * torch.sin(17 * th)
+    noise = 0.05 * torch.randn(n, generator=gen, dtype=th.dtype)
+    x = minus_mesh_average((2 * torch.sin(26 * th) + lines + burst + noise)[None, None], 40)
+    ref = minus_mesh_average((burst + noise)[None, None], 40)[0, 0]
+    c = clip_lines(x, 26)[0, 0]
+    at = round(2.0 / (2 * math.pi) * n)
+    assert abs(int(c.abs().argmax()) - at) <= 2
+    assert float(c.abs().max()) == pytest.approx(float(ref.abs().max()), rel=0.15)
+    spec, spec_ref = torch.fft.rfft(c).abs(), torch.fft.rfft(ref).abs()
+    median = float(spec_ref[1:].median())
+    for order in (3, 11, 17):
+        assert float(spec[order]) <= LINE_CLIP * 1.2 * median
+        assert float(torch.fft.rfft(x[0, 0]).abs()[order]) > 100 * median
+    assert float(spec[26]) < 1e-9   # the removed mesh harmonic stays removed
+    white = torch.randn(64, 1, 4096, generator=gen, dtype=th.dtype)
+    changed = (torch.fft.rfft(clip_lines(white, 64)) - torch.fft.rfft(white)).abs() > 1e-9
+    assert 0.0005 < float(changed.double().mean()) < 0.006
+    with pytest.raises(ValueError, match="line_clip"):
+        from train.models import SynchronousAverages
+        SynchronousAverages(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN"}, 26, 31,
+                            clipped_residual=True, line_clip=1.0)
 
 
 def test_synchronous_averages_put_each_fault_on_its_own_shaft():

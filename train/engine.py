@@ -176,12 +176,92 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
         summed = probs if summed is None else {t: summed[t] + probs[t] for t in TASKS}
     pred = {t: np.argmax(summed[t], axis=1) for t in TASKS}
     m = _metrics(pred, truth)
+    snr = _window_snr(path, idx)
+    if snr is not None:
+        m["by_snr"] = _by_snr(pred, truth, snr)
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         _plot_confusion(m, out_dir / f"confusion_{Path(path).stem}_{split}.png",
                         f"{Path(path).name} [{split}]")
+        if "by_snr" in m:
+            _plot_by_snr(m["by_snr"], out_dir / f"by_snr_{Path(path).stem}_{split}.png",
+                         f"{Path(path).name} [{split}]")
     return m
+
+
+#: SNR bands (dB) of the breakdown in :func:`evaluate`: ``SNR_BAND_WIDTH`` wide from a
+#: multiple of it (the domains draw their SNR uniformly over 3-30 dB ranges)
+SNR_BAND_WIDTH = 5.0
+
+
+def _window_snr(path, idx):
+    """SNR (dB) of each window's instance, or None where the dataset has none (noise-free
+    domains, recordings)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        if "snr_db" not in f.get("instances", {}):
+            return None
+        ids = f["instances/instance_id"][()]
+        snr = f["instances/snr_db"][()].astype(float)
+        win = f["labels/instance_id"][()][idx]
+    order = np.argsort(ids)
+    pos = order[np.clip(np.searchsorted(ids, win, sorter=order), 0, ids.size - 1)]
+    if not np.array_equal(ids[pos], win):
+        raise DatasetError(f"{path}: labels/instance_id names instances not in /instances")
+    out = snr[pos]
+    return out if np.all(np.isfinite(out)) else None
+
+
+def _by_snr(pred, truth, snr) -> dict:
+    """Fault-type accuracy and the share called healthy, per true severity and SNR band.
+
+    Where a classifier fails is where it matters what to change: a loss that grows as the SNR
+    falls is the noise's (longer averages, more revolutions), one that does not is the
+    model's or a nuisance's.
+    """
+    w = SNR_BAND_WIDTH
+    lo = math.floor(float(snr.min()) / w) * w
+    edges = np.arange(lo, float(snr.max()) + w, w)
+    if edges[-1] <= snr.max():
+        edges = np.append(edges, edges[-1] + w)
+    band = np.clip(np.searchsorted(edges, snr, side="right") - 1, 0, edges.size - 2)
+    rows = []
+    ok = pred["fault_type"] == truth["fault_type"]
+    healthy = pred["fault_type"] == 0
+    for sev in range(len(CLASS_NAMES["severity"])):
+        for b in range(edges.size - 1):
+            sel = (truth["severity"] == sev) & (band == b)
+            if not sel.any():
+                continue
+            rows.append({"severity": CLASS_NAMES["severity"][sev],
+                         "snr_db": [float(edges[b]), float(edges[b + 1])], "windows": int(sel.sum()),
+                         "fault_type_accuracy": float(ok[sel].mean()),
+                         "called_healthy": float(healthy[sel].mean())})
+    return {"band_edges_db": edges.tolist(), "rows": rows}
+
+
+def _plot_by_snr(by_snr: dict, path: Path, title: str):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for sev in CLASS_NAMES["severity"]:
+        rows = [r for r in by_snr["rows"] if r["severity"] == sev]
+        if rows:
+            ax.plot([0.5 * sum(r["snr_db"]) for r in rows],
+                    [r["fault_type_accuracy"] for r in rows], "o-", label=f"severity {sev}")
+    ax.set_xlabel("SNR of the record (dB), band centre")
+    ax.set_ylabel("fault-type accuracy")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _baseline(path_train, splits_eval, seed):
@@ -495,4 +575,25 @@ def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
     lines += [""]
     for name, (p, split) in evals.items():
         lines.append(f"![confusion {name}](confusion_{Path(p).stem}_{split}.png)")
+    for name, (p, split) in evals.items():
+        by = metrics[name].get("by_snr")
+        if not by:
+            continue
+        lines += ["", f"Fault-type accuracy on `{name}` by severity and SNR band (windows; "
+                  "share called healthy):", "",
+                  "| severity | " + " | ".join(f"{a:g}-{b:g} dB" for a, b in
+                                               zip(by["band_edges_db"][:-1],
+                                                   by["band_edges_db"][1:])) + " |",
+                  "|---|" + "---|" * (len(by["band_edges_db"]) - 1)]
+        for sev in CLASS_NAMES["severity"]:
+            cells = {tuple(r["snr_db"]): r for r in by["rows"] if r["severity"] == sev}
+            if not cells:
+                continue
+            row = []
+            for a, b in zip(by["band_edges_db"][:-1], by["band_edges_db"][1:]):
+                r = cells.get((a, b))
+                row.append("" if r is None else f"{r['fault_type_accuracy']:.2f} "
+                           f"({r['windows']}; {r['called_healthy']:.2f})")
+            lines.append(f"| {sev} | " + " | ".join(row) + " |")
+        lines += ["", f"![by SNR {name}](by_snr_{Path(p).stem}_{split}.png)"]
     (out_dir / "report.md").write_text("\n".join(lines) + "\n")

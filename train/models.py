@@ -8,7 +8,8 @@ import torch
 from torch import nn
 
 __all__ = ["WDCNN", "ResNet1D", "SpectrumCNN", "OrderTracked", "SynchronousAverages",
-           "MultiHead", "standardise", "order_track", "minus_mesh_average", "whiten"]
+           "MultiHead", "standardise", "order_track", "minus_mesh_average", "whiten",
+           "clip_lines"]
 
 
 def standardise(x, eps: float = 1e-8):
@@ -252,6 +253,38 @@ def whiten(y, floor: float = 1e-3):
     return standardise(torch.fft.irfft(w, n=y.shape[-1], dim=-1))
 
 
+#: Spectral lines stronger than this many times the median order magnitude are clipped by
+#: :func:`clip_lines`. For white Gaussian noise the magnitude of a Fourier coefficient is
+#: Rayleigh distributed, P(|X| > a median) = 2^(-a^2), so 3 clips 0.2 % of a noise spectrum.
+LINE_CLIP = 3.0
+
+
+def clip_lines(y, teeth: int, factor: float = LINE_CLIP):
+    """Residuals (batch, c, n) of a synchronous average of a ``teeth``-tooth gear with their
+    strong spectral lines clipped: every Fourier coefficient of an order that is not a
+    multiple of ``teeth`` (the mesh harmonics the residual has removed, and the mean) and is
+    larger than ``factor`` times the median magnitude of those orders is scaled down to that
+    level, its phase kept; the rest is unchanged, so the signal keeps its units.
+
+    A line-removal middle way between the raw residual and :func:`whiten`: the few orders of
+    run-out and pitch errors (a shaft-order line and its mesh sidebands, each far above the
+    noise) are cut to the noise's level, while a local fault's burst, spread thinly over all
+    orders, and the noise keep their magnitudes; a small burst is not raised to the level of
+    the noise as the whitening raises it (the spectral-line removal of discrete-random
+    separation, Antoni and Randall 2004, "Unsupervised noise cancellation for vibration
+    signals", MSSP 18, 89, with a median threshold in place of their adaptive filter).
+    """
+    spec = torch.fft.rfft(y, dim=-1)
+    mag = spec.abs()
+    order = torch.arange(mag.shape[-1], device=y.device)
+    present = order % int(teeth) != 0
+    median = mag[..., present].median(dim=-1, keepdim=True).values
+    limit = factor * median
+    scale = torch.where(present & (mag > limit), limit / torch.clamp(mag, min=1e-30),
+                        torch.ones_like(mag))
+    return torch.fft.irfft(spec * scale, n=y.shape[-1], dim=-1)
+
+
 def minus_mesh_average(y, samples_per_mesh: int):
     """Angle-domain signals (batch, c, n) minus their tooth-mesh synchronous average: the mean
     over the ``n / samples_per_mesh`` mesh periods, tiled back (the regular meshing signal
@@ -388,11 +421,17 @@ class SynchronousAverages(nn.Module):
                  gear_teeth: int, angle_channel: int = -1, samples_per_mesh: int = 40,
                  pinion_revolutions: int = 10, gear_revolutions: int = 8,
                  interpolation: str = "lanczos", lanczos_taps: int = 8, cutoff: float = 0.8,
-                 random_turn: bool = True, whitened_residual: bool = False):
+                 random_turn: bool = True, whitened_residual: bool = False,
+                 clipped_residual: bool = False, line_clip: float = LINE_CLIP):
         super().__init__()
         from hydra.utils import instantiate
         self.random_turn = bool(random_turn)
         self.whitened_residual = bool(whitened_residual)
+        self.clipped_residual = bool(clipped_residual)
+        if not float(line_clip) > 1.0:
+            raise ValueError(f"line_clip must be > 1 (times the median order magnitude), "
+                             f"got {line_clip}")
+        self.line_clip = float(line_clip)
         if in_channels < 2:
             raise ValueError("synchronous averaging needs a vibration channel and an angle "
                              "channel")
@@ -414,7 +453,7 @@ class SynchronousAverages(nn.Module):
                                                            int(gear_revolutions))
         self.interpolation, self.lanczos_taps, self.cutoff = (interpolation, int(lanczos_taps),
                                                               float(cutoff))
-        c = (3 if self.whitened_residual else 2) * (in_channels - 1)
+        c = (2 + self.whitened_residual + self.clipped_residual) * (in_channels - 1)
         self.pinion_features = instantiate(inner, in_channels=c, classes=classes).features
         self.gear_features = instantiate(inner, in_channels=c, classes=classes).features
         with torch.no_grad():
@@ -449,9 +488,13 @@ class SynchronousAverages(nn.Module):
 
     def _with_residual(self, tsa):
         r = minus_mesh_average(tsa, self.samples_per_mesh)
-        if not self.whitened_residual:
-            return torch.cat([tsa, r], dim=1)
-        return torch.cat([tsa, r, whiten(r)], dim=1)
+        parts = [tsa, r]
+        if self.whitened_residual:
+            parts.append(whiten(r))
+        if self.clipped_residual:
+            parts.append(clip_lines(r, tsa.shape[-1] // self.samples_per_mesh,
+                                    self.line_clip))
+        return torch.cat(parts, dim=1)
 
     def _track(self, x, angle_channel=None):
         n = max(self.pinion_period * self.pinion_revolutions,
@@ -464,7 +507,8 @@ class SynchronousAverages(nn.Module):
     def averages(self, x):
         """Pinion (batch, k c, pinion_period) and gear (batch, k c, gear_period) inputs:
         each average followed by its residual (and, with ``whitened_residual``, the whitened
-        residual: k = 3, else 2), in units of the window's RMS."""
+        residual, with ``clipped_residual`` the residual with its lines clipped: k = 2 to 4),
+        in units of the window's RMS."""
         p, g = self._tsas(standardise(self._track(x)))
         return self._with_residual(p), self._with_residual(g)
 
