@@ -24,11 +24,13 @@ CONF = Path(__file__).resolve().parents[1] / "conf" / "model"
 
 
 def encoder_model(name: str):
-    """A model of ``conf/model/NAME.yaml`` with the teeth of seed_dynamics filled in."""
+    """A model of ``conf/model/NAME.yaml`` with the teeth of seed_dynamics filled in, and the
+    revolutions that ``auto`` gives on 16384-sample windows at 800 rpm (10 and 8)."""
     cfg = OmegaConf.load(CONF / f"{name}.yaml")
-    for key, teeth in (("mesh_teeth", 26), ("pinion_teeth", 26), ("gear_teeth", 31)):
-        if key in cfg:
-            cfg[key] = teeth
+    for key, value in (("mesh_teeth", 26), ("pinion_teeth", 26), ("gear_teeth", 31),
+                       ("pinion_revolutions", 10), ("gear_revolutions", 8)):
+        if cfg.get(key) == "auto":
+            cfg[key] = value
     return instantiate(cfg, in_channels=2, classes=CLASSES)
 
 

@@ -492,12 +492,16 @@ def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(encoder
                       "data.augment.shift=0", "model.samples_per_rev=1024"))
     # ten pinion revolutions do not fit in 2.05: a clear error before any training
     with pytest.raises(ParameterError, match="pinion_revolutions=10.*holds only 1.9"):
-        run(train_cfg(data, tmp_path / "bad3", "model=tsa_cnn", "data.augment.shift=0"))
+        run(train_cfg(data, tmp_path / "bad3", "model=tsa_cnn", "data.augment.shift=0",
+                      "model.pinion_revolutions=10", "model.gear_revolutions=8"))
+    # the default, auto: every whole revolution of each shaft in the slowest window (1.9
+    # pinion revolutions, 1.9 x 26 / 31 = 1.6 of the gear), stored resolved in the checkpoint
     m = run(train_cfg(data, tmp_path / "s", "model=tsa_cnn", "data.augment.shift=0",
-                      "model.pinion_revolutions=1", "model.gear_revolutions=1",
                       "trainer.max_epochs=1"))
     model, ck = load_checkpoint(tmp_path / "s" / "best.pt")
     assert (model.pinion_teeth, model.gear_teeth) == (26, 31)
+    assert (model.pinion_revolutions, model.gear_revolutions) == (1, 1)
+    assert "pinion_revolutions: 1" in ck["config"] and "gear_revolutions: 1" in ck["config"]
     again = evaluate(tmp_path / "s" / "best.pt", data, "test")
     assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]
 

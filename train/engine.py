@@ -298,15 +298,41 @@ def _baseline(path_train, splits_eval, seed):
     return out
 
 
+def _averaged_revolutions(info, speed_range_rpm) -> float:
+    """Pinion revolutions a synchronous average can use in the slowest window: the window's
+    revolutions at the slowest speed less the interpolation kernel's margins (about 2 x 16 raw
+    samples) and 2 % for a speed that fluctuates within the window."""
+    revs = info["samples"] / info["sample_rate"] * float(speed_range_rpm[0]) / 60.0
+    return revs * max(0.0, 1.0 - 40.0 / info["samples"]) * 0.98
+
+
+def _resolve_revolutions(cfg, info, path) -> None:
+    """``model.pinion_revolutions`` / ``model.gear_revolutions``: ``auto`` becomes every whole
+    revolution of that shaft the slowest window holds (:func:`_averaged_revolutions`), so the
+    averages use all of a window: the noise power falls with the number of revolutions."""
+    keys = [k for k in ("pinion_revolutions", "gear_revolutions")
+            if cfg.model.get(k) == "auto"]
+    if not keys:
+        return
+    revs = _averaged_revolutions(info, _speed_range(path))
+    ratio = {"pinion_revolutions": 1.0,
+             "gear_revolutions": int(cfg.model.pinion_teeth) / int(cfg.model.gear_teeth)}
+    for key in keys:
+        n = int(math.floor(revs * ratio[key]))
+        if n < 1:
+            raise ParameterError(f"model.{key}=auto: a window of {info['samples']} samples "
+                                 f"holds less than one revolution at the slowest speed; "
+                                 f"generate longer windows (window_samples, record_duration)")
+        OmegaConf.update(cfg, f"model.{key}", n)
+
+
 def _check_order_tracking(model, info, speed_range_rpm):
     """Warn when an order-tracking model asks for more revolutions than the slowest window
     has (the rest is padded); a synchronous average that would average padding is an error."""
     from .models import OrderTracked, SynchronousAverages
     revs = info["samples"] / info["sample_rate"] * float(speed_range_rpm[0]) / 60.0
     if isinstance(model, SynchronousAverages):
-        # the interpolation kernel's margins cost about 2 x 16 raw samples, a speed that
-        # fluctuates within the window up to 2 %
-        revs *= max(0.0, 1.0 - 40.0 / info["samples"]) * 0.98
+        revs = _averaged_revolutions(info, speed_range_rpm)
         if revs < model.pinion_revolutions_needed:
             raise ParameterError(
                 f"model.pinion_revolutions={model.pinion_revolutions} and "
@@ -453,6 +479,7 @@ def _run(cfg, ctx) -> dict:
     val_ds = GearWindows(path, split_indices(path, "val"), mean, std, fixed_channels=angles)
     classes = CLASS_COUNTS
     _resolve_teeth(cfg, path)
+    _resolve_revolutions(cfg, info, path)
     try:
         model = instantiate(cfg.model, in_channels=len(info["channels"]), classes=classes)
     except Exception as exc:  # Hydra wraps the model's ValueError in an InstantiationException

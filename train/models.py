@@ -442,6 +442,9 @@ class SynchronousAverages(nn.Module):
         for name, v in (("samples_per_mesh", samples_per_mesh),
                         ("pinion_revolutions", pinion_revolutions),
                         ("gear_revolutions", gear_revolutions)):
+            if v == "auto":
+                raise ValueError(f"{name}='auto' is resolved from the dataset by python -m "
+                                 f"train; give a number here")
             if int(v) < (4 if name == "samples_per_mesh" else 1):
                 raise ValueError(f"{name} must be >= {4 if name == 'samples_per_mesh' else 1}, "
                                  f"got {v}")

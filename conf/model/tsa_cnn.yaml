@@ -1,7 +1,7 @@
 # time-synchronous averages of pinion and gear from a pinion_angle encoder, each with its residual
 # after the tooth-mesh average, and a WDCNN branch for each (train/models.py, SynchronousAverages).
 # Needs long windows with the encoder: channels=[housing_acceleration,pinion_angle],
-# window_samples=16384 record_duration=1.0 (11 pinion revolutions at 800 rpm), and
+# window_samples=16384 record_duration=1.0 (11 pinion revolutions at 800 rpm) or longer, and
 # data.augment.shift=0. See docs/training.md.
 _target_: train.models.SynchronousAverages
 _recursive_: false
@@ -9,8 +9,8 @@ angle_channel: -1
 pinion_teeth: auto        # from the dataset's gear pair
 gear_teeth: auto
 samples_per_mesh: 40      # grid points per tooth mesh (1040 per pinion revolution of seed_dynamics)
-pinion_revolutions: 10
-gear_revolutions: 8
+pinion_revolutions: auto  # every whole revolution the slowest window holds (10 and 8 at 16384
+gear_revolutions: auto    # samples and 800 rpm, 21 and 17 at 32768); or a number
 interpolation: lanczos    # band-limited order tracking
 lanczos_taps: 8
 cutoff: 0.8               # low-pass at 0.8 of the lower Nyquist rate (no aliasing)
