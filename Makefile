@@ -3,9 +3,10 @@ PY := .venv/bin/python
 OUT ?= outputs/demo
 TRAIN_INSTANCES ?= 6000
 SHIFTED_INSTANCES ?= 300
-# the demo's datasets: 1 s records with the shaft encoder, one 16384-sample window each, for the
-# synchronous-average classifier (model=tsa_cnn, the best measured; docs/training.md)
-RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=16384 windows_per_instance=1 record_duration=1.0
+# the demo's datasets: 2 s records with the shaft encoder, one 32768-sample window each, for the
+# synchronous-average classifier (model=tsa_cnn, the best measured; docs/training.md): its
+# losses are the noise's, and twice the revolutions halve the noise power of the averages
+RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=32768 windows_per_instance=1 record_duration=2.0
 # trained on its cached averages (train/cache.py), with noise at an SNR drawn from 0-30 dB for
 # the noisier rig_shifted domain
 TRAINING := model=tsa_cnn data.augment.shift=0 "data.augment.snr_db=[0,30]" trainer.max_epochs=40 trainer.patience=40

@@ -16,7 +16,7 @@ lanczos_taps: 8
 cutoff: 0.8               # low-pass at 0.8 of the lower Nyquist rate (no aliasing)
 random_turn: true         # training: each average turned by a random angle (augmentation)
 whitened_residual: true   # a third channel per branch: the residual cepstrally pre-whitened
-clipped_residual: false   # one more: the residual with its strong lines clipped (clip_lines)
+clipped_residual: true    # one more: the residual with its strong lines clipped (clip_lines)
 line_clip: 3.0            # the clipping level, times the median order magnitude
 inner:                    # its features are used, one copy per branch
   _target_: train.models.WDCNN
