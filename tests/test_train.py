@@ -196,6 +196,16 @@ def test_evaluation_breaks_the_accuracy_down_by_severity_and_snr(trained, datase
     assert m["by_snr"]["band_edges_db"][0] == 0.0 and np.all(
         np.diff(m["by_snr"]["band_edges_db"]) == 5.0)
     assert (tmp_path / "ev" / "by_snr_noisy_test.png").exists()
+    # the command line prints the task metrics, then the breakdown
+    import subprocess
+    import sys
+    out = subprocess.run(
+        [sys.executable, "-m", "train.evaluate", f"checkpoint={trained}", f"data.path={noisy}",
+         "data.split=test", f"hydra.run.dir={tmp_path / 'h'}"], cwd=ROOT, capture_output=True,
+        text=True, check=True).stdout.strip().splitlines()
+    printed = [json.loads(line) for line in out[-2:]]
+    assert printed[0]["fault_type"]["accuracy"] == pytest.approx(m["fault_type"]["accuracy"])
+    assert printed[1]["by_snr"]["rows"] == rows
 
     truth = {"fault_type": np.array([0, 1, 1, 2, 2, 3]), "severity": np.array([0, 1, 1, 1, 2, 2])}
     pred = {"fault_type": np.array([0, 0, 1, 2, 2, 0])}

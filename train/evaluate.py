@@ -11,6 +11,7 @@ from omegaconf import DictConfig
 
 from gearsim.cli import exit_on_parameter_error
 
+from .data import TASKS
 from .engine import evaluate
 
 
@@ -21,8 +22,10 @@ def main(cfg: DictConfig) -> None:
     if not isinstance(checkpoint, str):  # a list: an ensemble
         checkpoint = [str(c) for c in checkpoint]
     m = evaluate(checkpoint, cfg.data.path, cfg.data.split, out_dir=cfg.out_dir)
-    print(json.dumps({t: {"accuracy": v["accuracy"], "macro_f1": v["macro_f1"]}
-                      for t, v in m.items()}))
+    print(json.dumps({t: {"accuracy": m[t]["accuracy"], "macro_f1": m[t]["macro_f1"]}
+                      for t in TASKS}))
+    if "by_snr" in m:  # fault-type accuracy by severity and SNR band: where it is lost
+        print(json.dumps({"by_snr": m["by_snr"]}))
 
 
 if __name__ == "__main__":
