@@ -20,6 +20,14 @@ these windows is at least as large: a fault-type accuracy of 99 % needs ``d' >= 
 nearly every faulty window. The report lists, per fault type and severity, the median ``d'``, the
 share of windows below 4.65 and the oracle's mean error.
 
+The same oracle bounds the confusion of a crack + spall with either of its parts: every
+crack + spall instance is also simulated without its cracks (the *spall twin*: the same spalls
+on the same teeth) and without its spalls (the *crack twin*). ``d'`` against the spall twin says
+how visible the crack is beside the spall, ``d'`` against the crack twin the same of the spall;
+an oracle that has only to choose between the instance and that twin errs with
+``Phi(-d'/2)`` again, and a classifier that must also tell it from every other spall or crack
+errs at least as often.
+
 Noise-free domains (``snr_db`` null and no ADC) give ``d' = inf``: there the limit is the
 nuisance variation, which this bound does not measure.
 """
@@ -35,7 +43,7 @@ from pathlib import Path
 import numpy as np
 from scipy.special import ndtr
 
-from gearsim import simulate_batch
+from gearsim import Crack, simulate_batch
 from gearsim.cli import exit_on_parameter_error
 
 from .config import validate
@@ -75,7 +83,9 @@ def detection_indices(cfg, n_instances: int | None = None) -> dict:
     Returns
     -------
     dict
-        Arrays over the faulty windows: ``d_prime`` (dimensionless), ``fault_type``,
+        Arrays over the faulty windows: ``d_prime`` (dimensionless, against the healthy
+        twin), ``d_prime_vs_spall`` and ``d_prime_vs_crack`` (against the spall twin and the
+        crack twin of a crack + spall instance; NaN on the other windows), ``fault_type``,
         ``severity``, ``location`` (label codes of ``docs/dataset.md``), ``instance_id``,
         ``signature_rms`` and ``noise_rms`` (m/s^2).
     """
@@ -93,28 +103,42 @@ def detection_indices(cfg, n_instances: int | None = None) -> dict:
         groups.setdefault(grid_speed_range(edges, it["operating"]), []).append(k)
     record = int(round(cfg.record_duration * cfg.sample_rate))
     S = int(cfg.window_samples)
-    out = {key: [] for key in ("d_prime", "fault_type", "severity", "location", "instance_id",
-                               "signature_rms", "noise_rms")}
+    out = {key: [] for key in ("d_prime", "d_prime_vs_spall", "d_prime_vs_crack", "fault_type",
+                               "severity", "location", "instance_id", "signature_rms",
+                               "noise_rms")}
+    composite = FAULT_TYPES.index("crack_spall")
     for band, members in groups.items():
-        cases = []
+        cases, rows = [], []  # rows: per member, its faulty, healthy, spall and crack twin rows
         for k in members:
             it = insts[k][1]
             base = {"operating": it["operating"], "parameters": it["parameters"],
                     "initial_angle": it["initial_angle"]}
-            cases += [{**base, "faults": it["faults"]}, {**base, "faults": ()}]
+            twins = [it["faults"], ()]
+            if it["labels"]["fault_type"] == composite:
+                twins += [tuple(f for f in it["faults"] if not isinstance(f, Crack)),
+                          tuple(f for f in it["faults"] if isinstance(f, Crack))]
+            rows.append(range(len(cases), len(cases) + len(twins)))
+            cases += [{**base, "faults": f} for f in twins]
         res = simulate_batch(pair, cases, duration=record / cfg.sample_rate,
                              sample_rate=cfg.sample_rate, transient=cfg.transient,
                              body=cfg.body, grid_speed_range=band)
         x = res["housing_acceleration"]
         for j, k in enumerate(members):
             index, it = insts[k]
-            faulty, healthy = x[2 * j], x[2 * j + 1]
+            faulty, healthy = x[rows[j][0]], x[rows[j][1]]
             var = _noise_variance(faulty, it, cfg.domain.adc_bits,
                                   np.random.default_rng(it["noise_seed"]))
+
+            def index_against(twin, start):
+                energy = float(np.sum((faulty[start:start + S] - twin[start:start + S]) ** 2))
+                return (math.sqrt(energy / var) if var > 0 else math.inf), energy
+
             for start in it["window_starts"]:
-                s = faulty[start:start + S] - healthy[start:start + S]
-                energy = float(np.sum(s ** 2))
-                out["d_prime"].append(math.sqrt(energy / var) if var > 0 else math.inf)
+                d, energy = index_against(healthy, start)
+                out["d_prime"].append(d)
+                for key, r in (("d_prime_vs_spall", 2), ("d_prime_vs_crack", 3)):
+                    out[key].append(index_against(x[rows[j][r]], start)[0]
+                                    if len(rows[j]) > r else math.nan)
                 out["signature_rms"].append(math.sqrt(energy / S))
                 out["noise_rms"].append(math.sqrt(var))
                 for key in ("fault_type", "severity", "location"):
@@ -123,9 +147,22 @@ def detection_indices(cfg, n_instances: int | None = None) -> dict:
     return {key: np.asarray(v) for key, v in out.items()}
 
 
+def _twin_columns(d: dict, k) -> dict:
+    """Median d' and mean oracle error against the spall and the crack twin on windows ``k``
+    (NaN where none of them is a crack + spall window)."""
+    out = {}
+    for twin in ("spall", "crack"):
+        dp = d[f"d_prime_vs_{twin}"][k]
+        dp = dp[~np.isnan(dp)]
+        out[f"median_d_prime_vs_{twin}"] = float(np.median(dp)) if dp.size else math.nan
+        out[f"oracle_error_vs_{twin}"] = float(np.mean(ndtr(-dp / 2))) if dp.size else math.nan
+    return out
+
+
 def summarise(d: dict) -> list:
     """Rows per fault type and severity: windows, median d', share below :data:`ORACLE_99`,
-    the oracle's mean equal-prior error ``Phi(-d'/2)``."""
+    the oracle's mean equal-prior error ``Phi(-d'/2)`` against the healthy twin and, for crack
+    + spall, the median d' and mean error against the spall twin and the crack twin."""
     rows = []
     for ft in range(1, len(FAULT_TYPES)):
         for sev in sorted(set(d["severity"].tolist())):
@@ -138,25 +175,37 @@ def summarise(d: dict) -> list:
                          "below_99": float(np.mean(dp < ORACLE_99)),
                          "oracle_error": float(np.mean(ndtr(-dp / 2))),
                          "median_signature_to_noise": float(np.median(
-                             d["signature_rms"][k] / np.maximum(d["noise_rms"][k], 1e-300)))})
+                             d["signature_rms"][k] / np.maximum(d["noise_rms"][k], 1e-300))),
+                         **_twin_columns(d, k)})
     dp = d["d_prime"]
     rows.append({"fault_type": "all", "severity": 0, "windows": int(dp.size),
                  "median_d_prime": float(np.median(dp)) if dp.size else math.nan,
                  "below_99": float(np.mean(dp < ORACLE_99)) if dp.size else math.nan,
                  "oracle_error": float(np.mean(ndtr(-dp / 2))) if dp.size else math.nan,
-                 "median_signature_to_noise": math.nan})
+                 "median_signature_to_noise": math.nan,
+                 **_twin_columns(d, np.ones(dp.size, dtype=bool))})
     return rows
 
 
 def table(rows) -> str:
     """The rows as a Markdown table."""
     lines = ["| fault type | severity | windows | median d' | d' < 4.65 | oracle error | "
-             "median signature / noise (RMS) |", "|---|---|---|---|---|---|---|"]
+             "median signature / noise (RMS) | median d' against the spall twin | oracle error "
+             "| median d' against the crack twin | oracle error |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def twin(r, name):
+        if math.isnan(r.get(f"median_d_prime_vs_{name}", math.nan)):
+            return " | "
+        return (f"{r[f'median_d_prime_vs_{name}']:.3g} | "
+                f"{100 * r[f'oracle_error_vs_{name}']:.1f} %")
+
     for r in rows:
         sev = "all" if r["fault_type"] == "all" else r["severity"]
         lines.append(f"| {r['fault_type']} | {sev} | {r['windows']} | "
                      f"{r['median_d_prime']:.3g} | {100 * r['below_99']:.0f} % | "
-                     f"{100 * r['oracle_error']:.1f} % | {r['median_signature_to_noise']:.3g} |")
+                     f"{100 * r['oracle_error']:.1f} % | {r['median_signature_to_noise']:.3g} | "
+                     f"{twin(r, 'spall')} | {twin(r, 'crack')} |")
     return "\n".join(lines)
 
 

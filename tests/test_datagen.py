@@ -275,6 +275,55 @@ def test_detection_index_scales_with_snr_and_severity():
     assert np.all(np.isinf(clean["d_prime"]))
 
 
+def test_detectability_of_a_crack_beside_its_spall(monkeypatch):
+    """Crack + spall instances get the spall and the crack twin; nothing else does."""
+    from scipy.special import ndtr
+    import datagen.detectability as detectability
+    from datagen.detectability import summarise, table
+    from gearsim import Crack, Spall, simulate_batch
+    simulated = []
+
+    def recording(pair, cases, **kw):
+        simulated.append([tuple(c["faults"]) for c in cases])
+        return simulate_batch(pair, cases, **kw)
+
+    monkeypatch.setattr(detectability, "simulate_batch", recording)
+    composite = ("scenario.fault_type_probabilities={healthy: 0.0, crack: 0.0, spall: 0.5, "
+                 "crack_spall: 0.5}")
+    d = _detectability("domain.snr_db=[20,20]", composite)
+    both = d["fault_type"] == 3
+    assert both.any() and (~both).any()
+    # the twins: as drawn, healthy, and for a crack + spall its spalls alone, its cracks alone
+    for batch in simulated:
+        i = 0
+        while i < len(batch):
+            drawn = batch[i]
+            assert batch[i + 1] == ()
+            kinds = {type(f) for f in drawn}
+            if kinds == {Crack, Spall}:
+                assert batch[i + 2] == tuple(f for f in drawn if isinstance(f, Spall))
+                assert batch[i + 3] == tuple(f for f in drawn if isinstance(f, Crack))
+                i += 4
+            else:
+                i += 2
+    for twin in ("spall", "crack"):
+        v = d[f"d_prime_vs_{twin}"]
+        assert np.all(np.isnan(v[~both]))
+        assert np.all(np.isfinite(v[both]) & (v[both] > 0))
+    quiet = _detectability("domain.snr_db=[26.0206,26.0206]", composite)
+    for twin in ("spall", "crack"):
+        np.testing.assert_allclose(quiet[f"d_prime_vs_{twin}"][both],
+                                   2 * d[f"d_prime_vs_{twin}"][both], rtol=1e-6)
+    rows = summarise(d)
+    assert all(np.isnan(r["median_d_prime_vs_spall"]) for r in rows if r["fault_type"] == "spall")
+    k = both
+    assert rows[-1]["oracle_error_vs_spall"] == pytest.approx(
+        float(np.mean(ndtr(-d["d_prime_vs_spall"][k] / 2))))
+    text = table(rows)
+    assert "against the spall twin" in text
+    assert len({line.count("|") for line in text.splitlines()}) == 1  # all columns, every row
+
+
 def test_detectability_cli_reports_and_refuses_typos(tmp_path, capsys):
     from datagen.detectability import main
     args = ["n_instances=3", "windows_per_instance=1", "window_samples=1024",
