@@ -516,6 +516,42 @@ def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(encoder
     assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]
 
 
+def test_factorised_fault_type_is_two_part_detectors():
+    """Four log-probabilities from two logits: they sum to one in probability, and their
+    cross-entropy is the two parts' binary cross-entropies (closed form)."""
+    from datagen.schema import CLASS_NAMES
+    from train.models import FAULT_TYPE_PARTS, MultiHead, fault_type_from_parts
+    assert list(FAULT_TYPE_PARTS) == list(CLASS_NAMES["fault_type"])
+    torch.manual_seed(0)
+    logits = 3 * torch.randn(64, 2, dtype=torch.float64)
+    logp = fault_type_from_parts(logits)
+    torch.testing.assert_close(logp.exp().sum(dim=1), torch.ones(64, dtype=torch.float64))
+    labels = torch.randint(0, 4, (64,))
+    parts = torch.tensor([FAULT_TYPE_PARTS[n] for n in CLASS_NAMES["fault_type"]],
+                         dtype=torch.float64)[labels]
+    ce = torch.nn.functional.cross_entropy(logp, labels, reduction="none")
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, parts,
+                                                               reduction="none").sum(dim=1)
+    torch.testing.assert_close(ce, bce)
+    # a large crack logit and a very negative spall logit: "crack", nearly surely
+    assert fault_type_from_parts(torch.tensor([[20.0, -20.0]])).argmax().item() == 1
+    head = MultiHead(8, {"fault_type": 4, "severity": 4}, factorised_fault_type=True)
+    assert head.heads["fault_type"].out_features == 2
+    assert head(torch.zeros(3, 8))["fault_type"].shape == (3, 4)
+    with pytest.raises(ValueError, match="4 fault types"):
+        MultiHead(8, {"fault_type": 3}, factorised_fault_type=True)
+
+
+def test_factorised_head_trains_and_reloads(encoder_dataset, tmp_path):
+    m = run(train_cfg(encoder_dataset, tmp_path / "f", "model=tsa_cnn", "data.augment.shift=0",
+                      "trainer.max_epochs=1", "model.factorised_fault_type=true"))
+    model, ck = load_checkpoint(tmp_path / "f" / "best.pt")
+    assert model.heads.factorised_fault_type and "factorised_fault_type: true" in ck["config"]
+    assert model.heads.heads["fault_type"].out_features == 2
+    again = evaluate(tmp_path / "f" / "best.pt", encoder_dataset, "test")
+    assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]
+
+
 def test_cached_averages_are_those_of_the_augmented_window(encoder_dataset):
     # the cache's gain, SNR noise and sign applied to the stored averages give exactly what
     # the model computes from the raw window augmented the same way

@@ -22,15 +22,48 @@ def standardise(x, eps: float = 1e-8):
     return x / (x.pow(2).mean(dim=-1, keepdim=True).sqrt() + eps)
 
 
-class MultiHead(nn.Module):
-    """Linear heads on a shared feature vector."""
+#: fault-type classes of the dataset schema (``docs/dataset.md``), in label order
+FAULT_TYPE_PARTS = {"healthy": (0, 0), "crack": (1, 0), "spall": (0, 1), "crack_spall": (1, 1)}
 
-    def __init__(self, features: int, classes: dict):
+
+def fault_type_from_parts(logits):
+    """Log-probabilities of the four fault types from two independent part detectors.
+
+    ``logits`` (batch, 2) are the logits of "a crack is present" and "a spall is present";
+    the fault type's log-probability is the sum of the two parts' log-probabilities, e.g.
+    log p(crack + spall) = log sigma(a) + log sigma(b). The four probabilities sum to one, so
+    the cross-entropy on them is the sum of the two parts' binary cross-entropies.
+    """
+    ls = nn.functional.logsigmoid
+    a, b = logits[:, 0], logits[:, 1]
+    return torch.stack([ls(-a) + ls(-b), ls(a) + ls(-b), ls(-a) + ls(b), ls(a) + ls(b)], dim=1)
+
+
+class MultiHead(nn.Module):
+    """Linear heads on a shared feature vector.
+
+    With ``factorised_fault_type`` the ``fault_type`` head is two part detectors (crack
+    present, spall present; :func:`fault_type_from_parts`) instead of four classes: a crack +
+    spall is then both detectors firing, not a class of its own to be told from each of its
+    parts. Its output stays four log-probabilities, so losses, metrics and ensembles are
+    unchanged.
+    """
+
+    def __init__(self, features: int, classes: dict, factorised_fault_type: bool = False):
         super().__init__()
-        self.heads = nn.ModuleDict({t: nn.Linear(features, n) for t, n in classes.items()})
+        self.factorised_fault_type = bool(factorised_fault_type)
+        if self.factorised_fault_type and classes.get("fault_type") != len(FAULT_TYPE_PARTS):
+            raise ValueError(f"factorised_fault_type needs the {len(FAULT_TYPE_PARTS)} fault "
+                             f"types {list(FAULT_TYPE_PARTS)}, got {classes.get('fault_type')} "
+                             "classes")
+        self.heads = nn.ModuleDict({t: nn.Linear(features, 2 if (
+            t == "fault_type" and self.factorised_fault_type) else n) for t, n in classes.items()})
 
     def forward(self, z):
-        return {t: h(z) for t, h in self.heads.items()}
+        out = {t: h(z) for t, h in self.heads.items()}
+        if self.factorised_fault_type:
+            out["fault_type"] = fault_type_from_parts(out["fault_type"])
+        return out
 
 
 class WDCNN(nn.Module):
@@ -415,6 +448,8 @@ class SynchronousAverages(nn.Module):
     The window must hold ``max(pinion_revolutions, gear_revolutions x gear_teeth /
     pinion_teeth)`` pinion revolutions at the slowest speed (``python -m train`` checks it).
     ``pinion_teeth`` and ``gear_teeth`` come from the dataset's gear pair when ``"auto"``.
+    ``factorised_fault_type`` makes the fault-type head two part detectors (crack present,
+    spall present; :class:`MultiHead`).
     """
 
     def __init__(self, in_channels: int, classes: dict, inner, pinion_teeth: int,
@@ -422,7 +457,8 @@ class SynchronousAverages(nn.Module):
                  pinion_revolutions: int = 10, gear_revolutions: int = 8,
                  interpolation: str = "lanczos", lanczos_taps: int = 8, cutoff: float = 0.8,
                  random_turn: bool = True, whitened_residual: bool = False,
-                 clipped_residual: bool = False, line_clip: float = LINE_CLIP):
+                 clipped_residual: bool = False, line_clip: float = LINE_CLIP,
+                 factorised_fault_type: bool = False):
         super().__init__()
         from hydra.utils import instantiate
         self.random_turn = bool(random_turn)
@@ -462,7 +498,7 @@ class SynchronousAverages(nn.Module):
         with torch.no_grad():
             n = (self.pinion_features(torch.zeros(2, c, self.pinion_period)).shape[1]
                  + self.gear_features(torch.zeros(2, c, self.gear_period)).shape[1])
-        self.heads = MultiHead(n, classes)
+        self.heads = MultiHead(n, classes, factorised_fault_type=factorised_fault_type)
 
     @property
     def pinion_period(self) -> int:

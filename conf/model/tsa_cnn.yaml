@@ -18,6 +18,7 @@ random_turn: true         # training: each average turned by a random angle (aug
 whitened_residual: true   # a third channel per branch: the residual cepstrally pre-whitened
 clipped_residual: true    # one more: the residual with its strong lines clipped (clip_lines)
 line_clip: 3.0            # the clipping level, times the median order magnitude
+factorised_fault_type: false  # true: the fault-type head is two detectors, crack and spall present
 inner:                    # its features are used, one copy per branch
   _target_: train.models.WDCNN
   first_kernel: 32
