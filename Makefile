@@ -1,12 +1,13 @@
 # The two commands of the README: `make demo` (the main job) and `make test`.
 PY := .venv/bin/python
 OUT ?= outputs/demo
-TRAIN_INSTANCES ?= 6000
+TRAIN_INSTANCES ?= 4500
 SHIFTED_INSTANCES ?= 300
-# the demo's datasets: 2 s records with the shaft encoder, one 32768-sample window each, for the
-# synchronous-average classifier (model=tsa_cnn, the best measured; docs/training.md): its
-# losses are the noise's, and twice the revolutions halve the noise power of the averages
-RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=32768 windows_per_instance=1 record_duration=2.0
+# the demo's datasets: 3.5 s records with the shaft encoder, one 65536-sample window each, for
+# the synchronous-average classifier (model=tsa_cnn, the best measured; docs/training.md): its
+# level-1 losses are the noise's, and twice the revolutions halve the noise power of the
+# averages (4500 such records beat 6000 of 2 s in the same time: docs/training.md)
+RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=65536 windows_per_instance=1 record_duration=3.5
 # trained on its cached averages (train/cache.py), with noise at an SNR drawn from 0-30 dB for
 # the noisier rig_shifted domain
 TRAINING := model=tsa_cnn data.augment.shift=0 "data.augment.snr_db=[0,30]" trainer.max_epochs=40 trainer.patience=40
