@@ -70,6 +70,13 @@ def _noise_variance(x, inst, adc_bits, rng) -> float:
     return var
 
 
+def _index(window, twin, var):
+    """Matched-filter index d' of ``window`` against ``twin`` under white noise of variance
+    ``var`` (inf where there is no noise), and the difference's energy."""
+    energy = float(np.sum((window - twin) ** 2))
+    return (math.sqrt(energy / var) if var > 0 else math.inf), energy
+
+
 def detection_indices(cfg, n_instances: int | None = None) -> dict:
     """Matched-filter detection index ``d'`` of every window of every faulty instance.
 
@@ -128,16 +135,12 @@ def detection_indices(cfg, n_instances: int | None = None) -> dict:
             faulty, healthy = x[rows[j][0]], x[rows[j][1]]
             var = _noise_variance(faulty, it, cfg.domain.adc_bits,
                                   np.random.default_rng(it["noise_seed"]))
-
-            def index_against(twin, start):
-                energy = float(np.sum((faulty[start:start + S] - twin[start:start + S]) ** 2))
-                return (math.sqrt(energy / var) if var > 0 else math.inf), energy
-
             for start in it["window_starts"]:
-                d, energy = index_against(healthy, start)
+                window = slice(start, start + S)
+                d, energy = _index(faulty[window], healthy[window], var)
                 out["d_prime"].append(d)
                 for key, r in (("d_prime_vs_spall", 2), ("d_prime_vs_crack", 3)):
-                    out[key].append(index_against(x[rows[j][r]], start)[0]
+                    out[key].append(_index(faulty[window], x[rows[j][r]][window], var)[0]
                                     if len(rows[j]) > r else math.nan)
                 out["signature_rms"].append(math.sqrt(energy / S))
                 out["noise_rms"].append(math.sqrt(var))

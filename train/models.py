@@ -22,7 +22,8 @@ def standardise(x, eps: float = 1e-8):
     return x / (x.pow(2).mean(dim=-1, keepdim=True).sqrt() + eps)
 
 
-#: fault-type classes of the dataset schema (``docs/dataset.md``), in label order
+#: the fault-type classes of the dataset schema (``docs/dataset.md``), in label order, and
+#: their parts: (a crack is present, a spall is present)
 FAULT_TYPE_PARTS = {"healthy": (0, 0), "crack": (1, 0), "spall": (0, 1), "crack_spall": (1, 1)}
 
 
@@ -30,13 +31,14 @@ def fault_type_from_parts(logits):
     """Log-probabilities of the four fault types from two independent part detectors.
 
     ``logits`` (batch, 2) are the logits of "a crack is present" and "a spall is present";
-    the fault type's log-probability is the sum of the two parts' log-probabilities, e.g.
-    log p(crack + spall) = log sigma(a) + log sigma(b). The four probabilities sum to one, so
-    the cross-entropy on them is the sum of the two parts' binary cross-entropies.
+    a fault type's log-probability is the sum of its two parts' log-probabilities
+    (:data:`FAULT_TYPE_PARTS`), e.g. log p(crack + spall) = log sigma(a) + log sigma(b) and
+    log p(healthy) = log sigma(-a) + log sigma(-b). The four probabilities sum to one, so the
+    cross-entropy on them is the sum of the two parts' binary cross-entropies.
     """
-    ls = nn.functional.logsigmoid
-    a, b = logits[:, 0], logits[:, 1]
-    return torch.stack([ls(-a) + ls(-b), ls(a) + ls(-b), ls(-a) + ls(b), ls(a) + ls(b)], dim=1)
+    signs = torch.tensor([[2.0 * c - 1.0, 2.0 * s - 1.0] for c, s in FAULT_TYPE_PARTS.values()],
+                         dtype=logits.dtype, device=logits.device)
+    return nn.functional.logsigmoid(logits[:, None, :] * signs[None]).sum(dim=-1)
 
 
 class MultiHead(nn.Module):
