@@ -316,9 +316,8 @@ def test_detectability_of_a_crack_beside_its_spall(monkeypatch):
                                    2 * d[f"d_prime_vs_{twin}"][both], rtol=1e-6)
     rows = summarise(d)
     assert all(np.isnan(r["median_d_prime_vs_spall"]) for r in rows if r["fault_type"] == "spall")
-    k = both
     assert rows[-1]["oracle_error_vs_spall"] == pytest.approx(
-        float(np.mean(ndtr(-d["d_prime_vs_spall"][k] / 2))))
+        float(np.mean(ndtr(-d["d_prime_vs_spall"][both] / 2))))
     text = table(rows)
     assert "against the spall twin" in text
     assert len({line.count("|") for line in text.splitlines()}) == 1  # all columns, every row
