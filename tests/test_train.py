@@ -203,9 +203,10 @@ def test_evaluation_breaks_the_accuracy_down_by_severity_and_snr(trained, datase
         [sys.executable, "-m", "train.evaluate", f"checkpoint={trained}", f"data.path={noisy}",
          "data.split=test", f"hydra.run.dir={tmp_path / 'h'}"], cwd=ROOT, capture_output=True,
         text=True, check=True).stdout.strip().splitlines()
-    printed = [json.loads(line) for line in out[-2:]]
+    printed = [json.loads(line) for line in out[-3:]]
     assert printed[0]["fault_type"]["accuracy"] == pytest.approx(m["fault_type"]["accuracy"])
     assert printed[1]["by_snr"]["rows"] == rows
+    assert printed[2]["by_arrangement"] == m["by_arrangement"]
 
     truth = {"fault_type": np.array([0, 1, 1, 2, 2, 3]), "severity": np.array([0, 1, 1, 1, 2, 2])}
     pred = {"fault_type": np.array([0, 0, 1, 2, 2, 0])}
@@ -215,6 +216,59 @@ def test_evaluation_breaks_the_accuracy_down_by_severity_and_snr(trained, datase
                                              r["called_healthy"]) for r in by["rows"]}
     assert got == {("0", 10.0): (1, 1.0, 1.0), ("1", 10.0): (2, 0.5, 0.5),
                    ("1", 20.0): (1, 1.0, 0.0), ("2", 20.0): (2, 0.5, 0.5)}
+
+
+def test_fault_arrangement_names_where_the_faults_sit():
+    from train.engine import fault_arrangement as where
+
+    def f(member, tooth):
+        return {"member": member, "tooth": tooth}
+    assert where([], 26, 31) is None
+    assert where([f("pinion", 4), f("pinion", 4)], 26, 31) == "one tooth"  # crack + spall
+    assert where([f("gear", 7), f("gear", 8)], 26, 31) == "adjacent teeth"
+    assert where([f("gear", 30), f("gear", 0)], 26, 31) == "adjacent teeth"  # round the gear
+    assert where([f("gear", 30), f("gear", 0)], 26, 32) == "separate teeth"  # 30, 31, 0
+    assert where([f("pinion", 3), f("pinion", 4), f("pinion", 6), f("pinion", 7)], 26, 31) \
+        == "separate teeth"
+    assert where([f("pinion", 25), f("pinion", 0), f("pinion", 1)], 26, 31) == "adjacent teeth"
+    assert where([f("pinion", 3), f("gear", 3)], 26, 31) == "pinion and gear"
+
+
+def test_evaluation_writes_every_windows_prediction_and_the_arrangement_breakdown(
+        trained, dataset, tmp_path):
+    # the CSV's (true, predicted) pairs are the confusion matrix, its probabilities sum to one
+    # and its windows are the split's; the breakdown holds every faulty window once; a
+    # hand-made case gives its known rows
+    import csv
+
+    from datagen.schema import CLASS_NAMES
+    from train.data import split_indices
+    from train.engine import _by_arrangement
+    m = evaluate(trained, dataset, "test", out_dir=tmp_path / "ev")
+    with open(tmp_path / "ev" / "predictions_d_test.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["window"]) for r in rows] == split_indices(dataset, "test").tolist()
+    names = CLASS_NAMES["fault_type"]
+    confusion = np.zeros((len(names), len(names)), dtype=int)
+    for r in rows:
+        confusion[names.index(r["true_fault_type"]), names.index(r["predicted_fault_type"])] += 1
+        p = [float(r[f"p_fault_type_{c}"]) for c in names]
+        assert sum(p) == pytest.approx(1.0, abs=1e-5)
+        assert names[int(np.argmax(p))] == r["predicted_fault_type"]
+    assert confusion.tolist() == m["fault_type"]["confusion"]
+    faulty = sum(r["true_fault_type"] != "healthy" for r in rows)
+    assert sum(r["windows"] for r in m["by_arrangement"]["rows"]) == faulty
+
+    truth = {"fault_type": np.array([0, 3, 3, 3, 3, 1])}
+    pred = {"fault_type": np.array([0, 3, 2, 3, 1, 1])}
+    arrangement = np.array(["", "one tooth", "one tooth", "pinion and gear", "pinion and gear",
+                            "adjacent teeth"], dtype=object)
+    by = {(r["fault_type"], r["arrangement"]): (r["windows"], r["fault_type_accuracy"],
+                                                r["predicted"]["spall"], r["predicted"]["crack"])
+          for r in _by_arrangement(pred, truth, arrangement)["rows"]}
+    assert by == {("crack", "adjacent teeth"): (1, 1.0, 0, 1),
+                  ("crack_spall", "one tooth"): (2, 0.5, 1, 0),
+                  ("crack_spall", "pinion and gear"): (2, 0.5, 0, 1)}
 
 
 def test_ingest_then_evaluate(trained, dataset, tmp_path):

@@ -179,9 +179,14 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
     snr = _window_snr(path, idx)
     if snr is not None:
         m["by_snr"] = _by_snr(pred, truth, snr)
+    arrangement = _window_arrangements(path, idx)
+    if arrangement is not None:
+        m["by_arrangement"] = _by_arrangement(pred, truth, arrangement)
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
+        _write_predictions(out_dir / f"predictions_{Path(path).stem}_{split}.csv", path, idx,
+                           pred, {t: summed[t] / len(paths) for t in TASKS}, truth)
         _plot_confusion(m, out_dir / f"confusion_{Path(path).stem}_{split}.png",
                         f"{Path(path).name} [{split}]")
         if "by_snr" in m:
@@ -195,23 +200,120 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
 SNR_BAND_WIDTH = 5.0
 
 
-def _window_snr(path, idx):
-    """SNR (dB) of each window's instance, or None where the dataset has none (noise-free
-    domains, recordings)."""
+def _instance_column(path, idx, name):
+    """Column ``name`` of /instances for each window of ``idx`` (through the windows'
+    labels/instance_id), or None where the dataset has no such column."""
     import h5py
 
     with h5py.File(path, "r") as f:
-        if "snr_db" not in f.get("instances", {}):
+        if name not in f.get("instances", {}):
             return None
         ids = f["instances/instance_id"][()]
-        snr = f["instances/snr_db"][()].astype(float)
+        column = f[f"instances/{name}"][()]
         win = f["labels/instance_id"][()][idx]
     order = np.argsort(ids)
     pos = order[np.clip(np.searchsorted(ids, win, sorter=order), 0, ids.size - 1)]
     if not np.array_equal(ids[pos], win):
         raise DatasetError(f"{path}: labels/instance_id names instances not in /instances")
-    out = snr[pos]
+    return column[pos]
+
+
+def _window_snr(path, idx):
+    """SNR (dB) of each window's instance, or None where the dataset has none (noise-free
+    domains, recordings)."""
+    snr = _instance_column(path, idx, "snr_db")
+    if snr is None:
+        return None
+    out = snr.astype(float)
     return out if np.all(np.isfinite(out)) else None
+
+
+#: where the faults of an instance sit (:func:`fault_arrangement`)
+ARRANGEMENTS = ("one tooth", "adjacent teeth", "separate teeth", "pinion and gear")
+
+
+def fault_arrangement(faults, pinion_teeth: int, gear_teeth: int) -> str | None:
+    """Where an instance's faults sit: one of :data:`ARRANGEMENTS`, None without faults.
+
+    ``faults`` is the instance's fault list as the dataset stores it (dicts with ``member``
+    and ``tooth``). All on one tooth of one member: "one tooth"; on several teeth of one
+    member that follow each other round the gear (tooth z - 1 is next to tooth 0):
+    "adjacent teeth"; otherwise on one member "separate teeth"; on both members "pinion and
+    gear".
+    """
+    if not faults:
+        return None
+    members = {f["member"] for f in faults}
+    if len(members) > 1:
+        return "pinion and gear"
+    z = pinion_teeth if members == {"pinion"} else gear_teeth
+    teeth = sorted({int(f["tooth"]) % z for f in faults})
+    if len(teeth) == 1:
+        return "one tooth"
+    gaps = np.diff(teeth + [teeth[0] + z])  # round the gear: one gap is the rest of it
+    return "adjacent teeth" if np.sum(gaps > 1) <= 1 else "separate teeth"
+
+
+def _window_arrangements(path, idx):
+    """:func:`fault_arrangement` of each window's instance ("" for healthy ones), or None
+    where the dataset has no fault lists (recordings)."""
+    stored = _instance_column(path, idx, "faults")
+    if stored is None:
+        return None
+    import h5py
+    from datagen.generate import config_from_yaml
+    with h5py.File(path, "r") as f:
+        if "config" not in f.attrs:
+            return None
+        pair = config_from_yaml(str(f.attrs["config"])).__dict__["_pair"]
+    cache = {}
+    out = []
+    for s in stored:
+        s = s.decode() if isinstance(s, bytes) else str(s)
+        if s not in cache:
+            cache[s] = fault_arrangement(json.loads(s), pair.pinion.teeth, pair.gear.teeth) or ""
+        out.append(cache[s])
+    return np.array(out, dtype=object)
+
+
+def _by_arrangement(pred, truth, arrangement) -> dict:
+    """Fault-type accuracy per true fault type and :func:`fault_arrangement`, with the counts
+    of each predicted type: where a composite fault is taken for one of its parts, whether
+    the parts share a tooth or sit on different teeth or members."""
+    names = CLASS_NAMES["fault_type"]
+    rows = []
+    for ft in range(1, len(names)):
+        for arr in ARRANGEMENTS:
+            sel = (truth["fault_type"] == ft) & (arrangement == arr)
+            if not sel.any():
+                continue
+            counts = np.bincount(pred["fault_type"][sel], minlength=len(names))
+            rows.append({"fault_type": names[ft], "arrangement": arr, "windows": int(sel.sum()),
+                         "fault_type_accuracy": float(counts[ft] / sel.sum()),
+                         "predicted": {names[i]: int(c) for i, c in enumerate(counts)}})
+    return {"rows": rows}
+
+
+def _write_predictions(path: Path, data_path, idx, pred, probs, truth) -> None:
+    """One CSV row per window: its index in the dataset, its instance, and per task the true
+    and the predicted class and the class probabilities (an ensemble's mean)."""
+    import csv
+
+    import h5py
+    with h5py.File(data_path, "r") as f:
+        instance = f["labels/instance_id"][()][idx]
+    header = ["window", "instance_id"]
+    for t in TASKS:
+        header += [f"true_{t}", f"predicted_{t}"] + [f"p_{t}_{c}" for c in CLASS_NAMES[t]]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for j, (window, inst) in enumerate(zip(idx, instance)):
+            row = [int(window), int(inst)]
+            for t in TASKS:
+                row += [CLASS_NAMES[t][truth[t][j]], CLASS_NAMES[t][pred[t][j]]]
+                row += [f"{p:.6g}" for p in probs[t][j]]
+            w.writerow(row)
 
 
 def _by_snr(pred, truth, snr) -> dict:
@@ -623,4 +725,17 @@ def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
                            f"({r['windows']}; {r['called_healthy']:.2f})")
             lines.append(f"| {sev} | " + " | ".join(row) + " |")
         lines += ["", f"![by SNR {name}](by_snr_{Path(p).stem}_{split}.png)"]
+    for name in evals:
+        by = metrics[name].get("by_arrangement")
+        if not by or not by["rows"]:
+            continue
+        names = CLASS_NAMES["fault_type"]
+        lines += ["", f"Fault type on `{name}` by where the faults sit (windows predicted as "
+                  "each type):", "",
+                  "| fault type | arrangement | windows | accuracy | " + " | ".join(names) + " |",
+                  "|---|---|---|---|" + "---|" * len(names)]
+        for r in by["rows"]:
+            lines.append(f"| {r['fault_type']} | {r['arrangement']} | {r['windows']} | "
+                         f"{r['fault_type_accuracy']:.2f} | "
+                         + " | ".join(str(r["predicted"][c]) for c in names) + " |")
     (out_dir / "report.md").write_text("\n".join(lines) + "\n")

@@ -1,7 +1,9 @@
 """``python -m train.evaluate checkpoint=PATH data.path=FILE [data.split=...]``.
 
 ``checkpoint=[A,B,...]`` evaluates the ensemble of those checkpoints (mean class
-probabilities).
+probabilities). With ``out_dir=DIR`` the confusion matrices and breakdowns are written there as
+figures, and every window's predictions and class probabilities as
+``predictions_<dataset>_<split>.csv``.
 """
 
 import json
@@ -26,6 +28,8 @@ def main(cfg: DictConfig) -> None:
                       for t in TASKS}))
     if "by_snr" in m:  # fault-type accuracy by severity and SNR band: where it is lost
         print(json.dumps({"by_snr": m["by_snr"]}))
+    if "by_arrangement" in m:  # fault type by where the faults sit (one tooth, ...)
+        print(json.dumps({"by_arrangement": m["by_arrangement"]}))
 
 
 if __name__ == "__main__":
