@@ -1,6 +1,6 @@
 """How detectable are a dataset's faults at all? An upper bound from the healthy twin.
 
-``python -m datagen.detectability [--plot FILE.png] [--json FILE.json] [OVERRIDE ...]``
+``python -m datagen.detectability [--plot FILE.png] [--json FILE.json] [--nearest] [OVERRIDE ...]``
 
 For every faulty instance of a dataset config (the same Hydra overrides as ``python -m
 datagen``), the instance is simulated twice: as drawn, and as its *healthy twin* (the same
@@ -28,6 +28,18 @@ an oracle that has only to choose between the instance and that twin errs with
 ``Phi(-d'/2)`` again, and a classifier that must also tell it from every other spall or crack
 errs at least as often.
 
+A twin is the part the composite was made from, not the single fault nearest it: a larger
+spall, or a spall elsewhere on the flank, may come closer to a crack + spall than its own spall
+does. With ``--nearest`` every crack + spall instance is also simulated with its *nearest
+spall* and its *nearest crack* (:func:`nearest_single_type`): the instance's spalls (or cracks)
+alone, their sizes and positions refitted, within the scenario's ranges of every severity, so
+that the mesh stiffness comes nearest (least squares over the angles where a faulty tooth is in
+contact) to the composite's. The fit is made on the stiffness, not on the vibration (a
+thousand times cheaper), so the vibration of the refitted fault is near the composite's
+nearest, not the nearest itself: the oracle error against it is still a lower bound on a
+classifier's error on those windows (a classifier must tell the composite from that spall too),
+and a tighter one than the twin's wherever the refit comes closer.
+
 Noise-free domains (``snr_db`` null and no ADC) give ``d' = inf``: there the limit is the
 nuisance variation, which this bound does not measure.
 """
@@ -43,14 +55,14 @@ from pathlib import Path
 import numpy as np
 from scipy.special import ndtr
 
-from gearsim import Crack, simulate_batch
+from gearsim import Crack, ParameterError, Spall, mesh_stiffness, simulate_batch
 from gearsim.cli import exit_on_parameter_error
 
 from .config import validate
 from .generate import _acquire, prepare_config
 from .sampling import grid_speed_range, sample_instance, speed_bands
 
-__all__ = ["detection_indices", "summarise", "ORACLE_99"]
+__all__ = ["detection_indices", "summarise", "nearest_single_type", "ORACLE_99"]
 
 #: d' at which the equal-prior matched filter errs on 1 % of windows: Phi(-d'/2) = 0.01
 ORACLE_99 = 4.6527
@@ -77,7 +89,124 @@ def _index(window, twin, var):
     return (math.sqrt(energy / var) if var > 0 else math.inf), energy
 
 
-def detection_indices(cfg, n_instances: int | None = None) -> dict:
+def _contact_angles(pair, faults, points_per_mesh):
+    """Pinion angles (rad) of the mesh cycles, within one repeat period of the faults, in
+    which a faulty tooth is in contact: ``points_per_mesh`` per cycle.
+
+    Pair k of cycle c meshes pinion tooth (c - k) mod z_p and gear tooth (c - k) mod z_g
+    (``gearsim.mesh_positions``)."""
+    from gearsim.mesh import fault_period_cycles
+    period = fault_period_cycles(pair, {f.member for f in faults})
+    c = np.arange(period)
+    hit = np.zeros(period, dtype=bool)
+    for f in faults:
+        z = getattr(pair, f.member).teeth
+        for k in range(pair.max_pairs):
+            hit |= np.mod(c - k, z) == f.tooth % z
+    local = np.arange(points_per_mesh) / points_per_mesh * pair.mesh_angle
+    return (c[hit][:, None] * pair.mesh_angle + local[None]).ravel()
+
+
+def _refit_bounds(scenario, fault, gear, active_radius):
+    """Names and (low, high) ranges of the refitted parameters of one fault: the scenario's
+    ranges over every severity (the spall centre anywhere on the active flank)."""
+    def span(levels):
+        v = np.asarray(levels, dtype=float)
+        return float(v.min()), float(v.max())
+    if isinstance(fault, Crack):
+        return {"depth": span(scenario.crack_depth),
+                "angle": tuple(math.radians(a) for a in span(scenario.crack_angle_deg))}
+    lo, hi = span(scenario.spall_width_fraction)
+    return {"center": (float(active_radius), float(gear.addendum_radius)),
+            "length": span(scenario.spall_length),
+            "width": (lo * gear.face_width, hi * gear.face_width),
+            "depth": span(scenario.spall_depth)}
+
+
+def nearest_single_type(pair, target, start, scenario, body: str = "improved",
+                        points_per_mesh: int = 40, max_evaluations: int = 300):
+    """The faults ``start`` (all cracks or all spalls) with their sizes refitted so that the
+    mesh stiffness comes nearest that of the fault set ``target``.
+
+    Parameters
+    ----------
+    pair : GearPair
+    target : sequence of faults
+        The set to approach, e.g. a crack + spall.
+    start : sequence of Crack, or of Spall
+        The faults refitted, on their own teeth, from their own values: a crack's depth (m) and
+        angle (rad); a spall's centre radius, length, width and depth (m). The rest (the
+        crack front, the spall's offset and shape) is kept.
+    scenario : mapping
+        The dataset scenario (``conf/scenario``): the ranges of the parameters, over every
+        severity (a spall's centre anywhere on the active flank, the whole spall on the tooth).
+    body : str
+        Gear-body model of the stiffness.
+    points_per_mesh : int
+        Angles per mesh cycle of the least-squares fit, over the cycles in which a tooth of
+        ``target`` or ``start`` is in contact.
+    max_evaluations : int
+        Mesh-stiffness evaluations of the Nelder-Mead search (in the parameters scaled to
+        their ranges, started from ``start`` with steps of a tenth of each range).
+
+    Returns
+    -------
+    (tuple of faults, float)
+        The refitted faults, and the relative RMS residual
+        ``||k_fit - k_target|| / ||k_target - k_healthy||`` over the fitted angles
+        (dimensionless): the share of the target's stiffness signature that faults of this
+        type on these teeth cannot produce.
+    """
+    import dataclasses
+
+    from scipy.optimize import minimize
+
+    start = tuple(start)
+    if not start or len({type(f) for f in start}) != 1 or not isinstance(start[0],
+                                                                        (Crack, Spall)):
+        raise ParameterError("start must be one or more faults, all cracks or all spalls")
+    angles = _contact_angles(pair, tuple(target) + start, points_per_mesh)
+    k_target = mesh_stiffness(pair, target, body=body, angles=angles).stiffness
+    k_healthy = mesh_stiffness(pair, (), body=body, angles=angles).stiffness
+    scale = float(np.sum((k_target - k_healthy) ** 2))
+    if scale == 0.0:
+        raise ParameterError("target has no stiffness signature on the fitted angles")
+    ranges = [_refit_bounds(scenario, f, getattr(pair, f.member),
+                            pair.start_of_active_profile(f.member)) for f in start]
+    names = [(i, name) for i, r in enumerate(ranges) for name in r]
+    lo = np.array([ranges[i][n][0] for i, n in names])
+    hi = np.array([ranges[i][n][1] for i, n in names])
+
+    def faults_at(u):
+        values = lo + np.clip(u, 0.0, 1.0) * (hi - lo)
+        changes = [{} for _ in start]
+        for (i, name), v in zip(names, values):
+            changes[i][name] = float(v)
+        return tuple(dataclasses.replace(f, **c) for f, c in zip(start, changes))
+
+    def objective(u):
+        outside = float(np.sum(np.clip(u - 1.0, 0, None) ** 2 + np.clip(-u, 0, None) ** 2))
+        try:
+            k = mesh_stiffness(pair, faults_at(u), body=body, angles=angles).stiffness
+        except ParameterError:  # a spall off the tooth: worse than any fault on it
+            return 10.0 + outside
+        return float(np.sum((k - k_target) ** 2)) / scale + outside
+
+    u0 = np.clip(np.array([(getattr(start[i], n) - lo_) / (hi_ - lo_)
+                           for (i, n), lo_, hi_ in zip(names, lo, hi)]), 0.0, 1.0)
+    steps = np.where(u0 > 0.5, -0.1, 0.1)
+    simplex = np.vstack([u0] + [u0 + np.eye(u0.size)[j] * steps[j] for j in range(u0.size)])
+    best = minimize(objective, u0, method="Nelder-Mead",
+                    options={"initial_simplex": simplex, "maxfev": int(max_evaluations),
+                             "xatol": 1e-4, "fatol": 1e-8})
+    u = np.clip(best.x, 0.0, 1.0)
+    fun = objective(u)
+    if fun > objective(u0):  # never worse than the start
+        u, fun = u0, objective(u0)
+    return faults_at(u), math.sqrt(fun)
+
+
+def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False) -> dict:
     """Matched-filter detection index ``d'`` of every window of every faulty instance.
 
     Parameters
@@ -86,13 +215,19 @@ def detection_indices(cfg, n_instances: int | None = None) -> dict:
         A ``python -m datagen`` config (validated here).
     n_instances : int, optional
         Instances to draw (the first ones of the config's seed); default ``cfg.n_instances``.
+    nearest : bool
+        Also against the nearest spall and the nearest crack of every crack + spall instance
+        (:func:`nearest_single_type`; about two seconds of fitting per instance).
 
     Returns
     -------
     dict
         Arrays over the faulty windows: ``d_prime`` (dimensionless, against the healthy
         twin), ``d_prime_vs_spall`` and ``d_prime_vs_crack`` (against the spall twin and the
-        crack twin of a crack + spall instance; NaN on the other windows), ``fault_type``,
+        crack twin of a crack + spall instance; NaN on the other windows), with ``nearest``
+        ``d_prime_vs_nearest_spall`` and ``d_prime_vs_nearest_crack`` and the stiffness fits'
+        relative residuals ``nearest_spall_residual`` and ``nearest_crack_residual`` (NaN
+        likewise), ``fault_type``,
         ``severity``, ``location`` (label codes of ``docs/dataset.md``), ``instance_id``,
         ``signature_rms`` and ``noise_rms`` (m/s^2).
     """
@@ -110,12 +245,17 @@ def detection_indices(cfg, n_instances: int | None = None) -> dict:
         groups.setdefault(grid_speed_range(edges, it["operating"]), []).append(k)
     record = int(round(cfg.record_duration * cfg.sample_rate))
     S = int(cfg.window_samples)
-    out = {key: [] for key in ("d_prime", "d_prime_vs_spall", "d_prime_vs_crack", "fault_type",
-                               "severity", "location", "instance_id", "signature_rms",
-                               "noise_rms")}
+    twin_keys = ("d_prime_vs_spall", "d_prime_vs_crack")
+    if nearest:
+        twin_keys += ("d_prime_vs_nearest_spall", "d_prime_vs_nearest_crack")
+    out = {key: [] for key in ("d_prime", *twin_keys, "fault_type", "severity", "location",
+                               "instance_id", "signature_rms", "noise_rms")}
+    if nearest:
+        out["nearest_spall_residual"], out["nearest_crack_residual"] = [], []
     composite = FAULT_TYPES.index("crack_spall")
     for band, members in groups.items():
         cases, rows = [], []  # rows: per member, its faulty, healthy, spall and crack twin rows
+        residuals = {}  # per member: the nearest spall's and crack's stiffness residuals
         for k in members:
             it = insts[k][1]
             base = {"operating": it["operating"], "parameters": it["parameters"],
@@ -124,6 +264,11 @@ def detection_indices(cfg, n_instances: int | None = None) -> dict:
             if it["labels"]["fault_type"] == composite:
                 twins += [tuple(f for f in it["faults"] if not isinstance(f, Crack)),
                           tuple(f for f in it["faults"] if isinstance(f, Crack))]
+                if nearest:
+                    fits = [nearest_single_type(pair, it["faults"], twin, cfg.scenario,
+                                                body=cfg.body) for twin in twins[2:4]]
+                    twins += [f for f, _ in fits]
+                    residuals[k] = [r for _, r in fits]
             rows.append(range(len(cases), len(cases) + len(twins)))
             cases += [{**base, "faults": f} for f in twins]
         res = simulate_batch(pair, cases, duration=record / cfg.sample_rate,
@@ -139,9 +284,13 @@ def detection_indices(cfg, n_instances: int | None = None) -> dict:
                 window = slice(start, start + S)
                 d, energy = _index(faulty[window], healthy[window], var)
                 out["d_prime"].append(d)
-                for key, r in (("d_prime_vs_spall", 2), ("d_prime_vs_crack", 3)):
+                for r, key in enumerate(twin_keys, start=2):
                     out[key].append(_index(faulty[window], x[rows[j][r]][window], var)[0]
                                     if len(rows[j]) > r else math.nan)
+                if nearest:
+                    res = residuals.get(k, (math.nan, math.nan))
+                    out["nearest_spall_residual"].append(res[0])
+                    out["nearest_crack_residual"].append(res[1])
                 out["signature_rms"].append(math.sqrt(energy / S))
                 out["noise_rms"].append(math.sqrt(var))
                 for key in ("fault_type", "severity", "location"):
@@ -150,15 +299,23 @@ def detection_indices(cfg, n_instances: int | None = None) -> dict:
     return {key: np.asarray(v) for key, v in out.items()}
 
 
+TWINS = ("spall", "crack", "nearest_spall", "nearest_crack")
+"""The alternatives of a crack + spall: its spall and crack twins, its nearest spall and crack."""
+
+
 def _twin_columns(d: dict, k) -> dict:
-    """Median d' and mean oracle error against the spall and the crack twin on windows ``k``
-    (NaN where none of them is a crack + spall window)."""
+    """Median d' and mean oracle error against each alternative of :data:`TWINS` that ``d``
+    holds, on windows ``k`` (NaN where none of them is a crack + spall window)."""
     out = {}
-    for twin in ("spall", "crack"):
+    for twin in (t for t in TWINS if f"d_prime_vs_{t}" in d):
         dp = d[f"d_prime_vs_{twin}"][k]
         dp = dp[~np.isnan(dp)]
         out[f"median_d_prime_vs_{twin}"] = float(np.median(dp)) if dp.size else math.nan
         out[f"oracle_error_vs_{twin}"] = float(np.mean(ndtr(-dp / 2))) if dp.size else math.nan
+        if twin.startswith("nearest_"):
+            res = d[f"{twin}_residual"][k]
+            res = res[~np.isnan(res)]
+            out[f"median_{twin}_residual"] = float(np.median(res)) if res.size else math.nan
     return out
 
 
@@ -191,16 +348,22 @@ def summarise(d: dict) -> list:
 
 
 def table(rows) -> str:
-    """The rows as a Markdown table."""
+    """The rows as a Markdown table (the nearest spall and crack where the rows have them:
+    their stiffness residual, median d' and oracle error)."""
+    nearest = bool(rows) and "median_d_prime_vs_nearest_spall" in rows[0]
     lines = ["| fault type | severity | windows | median d' | d' < 4.65 | oracle error | "
              "median signature / noise (RMS) | median d' against the spall twin | oracle error "
-             "| median d' against the crack twin | oracle error |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| median d' against the crack twin | oracle error |"
+             + (" nearest spall: stiffness residual | median d' | oracle error | nearest "
+                "crack: stiffness residual | median d' | oracle error |" if nearest else ""),
+             "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" * 6 if nearest else "")]
 
     def twin(r, name):
+        residual = (f"{r[f'median_{name}_residual']:.3g} | "
+                    if name.startswith("nearest_") else "")
         if math.isnan(r.get(f"median_d_prime_vs_{name}", math.nan)):
-            return " | "
-        return (f"{r[f'median_d_prime_vs_{name}']:.3g} | "
+            return " | | " if residual else " | "
+        return (f"{residual}{r[f'median_d_prime_vs_{name}']:.3g} | "
                 f"{100 * r[f'oracle_error_vs_{name}']:.1f} %")
 
     for r in rows:
@@ -208,7 +371,9 @@ def table(rows) -> str:
         lines.append(f"| {r['fault_type']} | {sev} | {r['windows']} | "
                      f"{r['median_d_prime']:.3g} | {100 * r['below_99']:.0f} % | "
                      f"{100 * r['oracle_error']:.1f} % | {r['median_signature_to_noise']:.3g} | "
-                     f"{twin(r, 'spall')} | {twin(r, 'crack')} |")
+                     f"{twin(r, 'spall')} | {twin(r, 'crack')} |"
+                     + (f" {twin(r, 'nearest_spall')} | {twin(r, 'nearest_crack')} |"
+                        if nearest else ""))
     return "\n".join(lines)
 
 
@@ -259,9 +424,11 @@ def main(argv=None) -> int:
                    "n_instances=200")
     p.add_argument("--plot", help="histogram of d' per severity (PNG)")
     p.add_argument("--json", help="rows and settings as JSON")
+    p.add_argument("--nearest", action="store_true", help="also against the nearest spall and "
+                   "crack of every crack + spall (a stiffness fit each, about 2 s)")
     a = p.parse_args(argv)
     cfg = _compose(a.overrides)
-    d = detection_indices(cfg)
+    d = detection_indices(cfg, nearest=a.nearest)
     rows = summarise(d)
     print(f"domain {cfg.domain.name}, {cfg.n_instances} instances, windows of "
           f"{cfg.window_samples} samples at {cfg.sample_rate:g} Hz")

@@ -245,14 +245,14 @@ def test_speed_bands_hold_each_instance_on_a_narrow_grid(tmp_path):
         assert a in edges and b in edges
 
 
-def _detectability(*overrides):
+def _detectability(*overrides, nearest=False):
     from datagen.detectability import detection_indices
     from _datasets import compose_datagen
     cfg = compose_datagen("unused.h5", "n_instances=6", "windows_per_instance=2",
                           "window_samples=1024", "record_duration=0.1", "transient=0.02",
                           "scenario.fault_type_probabilities={healthy: 0.0, crack: 0.5, "
                           "spall: 0.5, crack_spall: 0.0}", "domain.adc_bits=null", *overrides)
-    return detection_indices(cfg)
+    return detection_indices(cfg, nearest=nearest)
 
 
 def test_detection_index_scales_with_snr_and_severity():
@@ -321,6 +321,86 @@ def test_detectability_of_a_crack_beside_its_spall(monkeypatch):
     text = table(rows)
     assert "against the spall twin" in text
     assert len({line.count("|") for line in text.splitlines()}) == 1  # all columns, every row
+
+
+def test_nearest_single_type_recovers_a_known_fault():
+    # a spall (a crack) refitted from other sizes towards a spall (a crack) finds it again;
+    # towards a crack + spall on one tooth the spall cannot make the crack's part of the
+    # stiffness, and the refit is never worse than the twin it starts from
+    import math
+
+    from omegaconf import OmegaConf
+
+    import gearsim
+    from datagen.detectability import nearest_single_type
+    scenario = OmegaConf.load(ROOT / "conf" / "scenario" / "default.yaml")
+    pair = gearsim.preset("seed_dynamics")
+    r = pair.pinion.pitch_radius
+    target = gearsim.Spall("pinion", 3, center=1.01 * r, length=1.6e-3, width=5e-3,
+                           depth=0.5e-3)
+    start = gearsim.Spall("pinion", 3, center=0.99 * r, length=1.0e-3, width=3e-3,
+                          depth=0.3e-3)
+    (fit,), residual = nearest_single_type(pair, [target], [start], scenario)
+    assert residual < 5e-3
+    assert fit.center == pytest.approx(target.center, rel=2e-3)
+    assert fit.length == pytest.approx(target.length, rel=0.05)
+    assert fit.width == pytest.approx(target.width, rel=0.05)
+    crack = gearsim.Crack("gear", 5, depth=1.2e-3, angle=math.radians(45))
+    (fit,), residual = nearest_single_type(
+        pair, [crack], [gearsim.Crack("gear", 5, depth=0.8e-3, angle=math.radians(40))],
+        scenario)
+    assert residual < 1e-4
+    assert fit.depth == pytest.approx(1.2e-3, rel=1e-3)
+    assert fit.angle == pytest.approx(math.radians(45), rel=1e-3)
+    spall = gearsim.Spall("gear", 5, center=pair.gear.pitch_radius, length=1.5e-3, width=6e-3,
+                          depth=0.5e-3)
+    from datagen.detectability import _contact_angles
+    angles = _contact_angles(pair, [crack, spall], 40)
+    k = {name: gearsim.mesh_stiffness(pair, f, angles=angles).stiffness
+         for name, f in (("both", [crack, spall]), ("spall", [spall]), ("healthy", []))}
+    twin = np.linalg.norm(k["spall"] - k["both"]) / np.linalg.norm(k["both"] - k["healthy"])
+    _, nearest = nearest_single_type(pair, [crack, spall], [spall], scenario)
+    assert 0.1 < nearest <= twin
+    with pytest.raises(gearsim.ParameterError, match="all cracks or all spalls"):
+        nearest_single_type(pair, [crack, spall], [crack, spall], scenario)
+
+
+def test_detectability_against_the_nearest_spall_and_crack(monkeypatch):
+    """With ``nearest`` every crack + spall also gets its refitted spalls and cracks."""
+    import datagen.detectability as detectability
+    from datagen.detectability import summarise, table
+    from gearsim import Crack, Spall, simulate_batch
+    simulated = []
+
+    def recording(pair, cases, **kw):
+        simulated.append([tuple(c["faults"]) for c in cases])
+        return simulate_batch(pair, cases, **kw)
+
+    monkeypatch.setattr(detectability, "simulate_batch", recording)
+    d = _detectability("domain.snr_db=[20,20]", "n_instances=4", "scenario.fault_type_"
+                       "probabilities={healthy: 0.0, crack: 0.0, spall: 0.5, crack_spall: 0.5}",
+                       nearest=True)
+    both = d["fault_type"] == 3
+    assert both.any() and (~both).any()
+    for batch in simulated:
+        i = 0
+        while i < len(batch):
+            if {type(f) for f in batch[i]} == {Crack, Spall}:
+                spalls, cracks = batch[i + 2], batch[i + 3]
+                near_spalls, near_cracks = batch[i + 4], batch[i + 5]
+                assert [(f.member, f.tooth, type(f)) for f in near_spalls] == [
+                    (f.member, f.tooth, type(f)) for f in spalls]
+                assert [(f.member, f.tooth, type(f)) for f in near_cracks] == [
+                    (f.member, f.tooth, type(f)) for f in cracks]
+                i += 6
+            else:
+                i += 2
+    for key in ("d_prime_vs_nearest_spall", "d_prime_vs_nearest_crack",
+                "nearest_spall_residual", "nearest_crack_residual"):
+        assert np.all(np.isnan(d[key][~both])) and np.all(d[key][both] > 0)
+    text = table(summarise(d))
+    assert "nearest spall" in text
+    assert len({line.count("|") for line in text.splitlines()}) == 1
 
 
 def test_detectability_cli_reports_and_refuses_typos(tmp_path, capsys):
