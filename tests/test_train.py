@@ -31,7 +31,8 @@ def test_train_writes_metrics_report_and_safe_checkpoints(dataset, tmp_path):
     assert 0.0 <= m["baseline_fault_type_accuracy"]["test"] <= 1.0
     assert (tmp_path / "a" / "metrics.json").exists() and (tmp_path / "a" / "report.md").exists()
     saved = json.loads((tmp_path / "a" / "metrics.json").read_text())
-    assert set(saved["test"]) == {"fault_type", "severity", "location"}
+    # the clean tiny set has no SNR column: no breakdown by SNR, but one by arrangement
+    assert set(saved["test"]) == {"fault_type", "severity", "location", "by_arrangement"}
     assert 0.0 <= m["test"]["fault_type"]["accuracy"] <= 1.0
     ck = torch.load(tmp_path / "a" / "best.pt", weights_only=True)
     assert ck["format"].startswith("gearsim-checkpoint")
@@ -269,6 +270,47 @@ def test_evaluation_writes_every_windows_prediction_and_the_arrangement_breakdow
     assert by == {("crack", "adjacent teeth"): (1, 1.0, 0, 1),
                   ("crack_spall", "one tooth"): (2, 0.5, 1, 0),
                   ("crack_spall", "pinion and gear"): (2, 0.5, 0, 1)}
+
+
+def test_fault_sizes_as_a_regression_target(dataset, tmp_path):
+    # the targets are the largest crack depth and spall sizes over each window's faults over
+    # the scenario's largest; a model trained with the head estimates them in evaluation; a
+    # loss weight that names no task is refused
+    import json as json_
+
+    import h5py
+
+    from train.data import SIZE_TARGETS, fault_size_targets, split_indices
+    idx = split_indices(dataset, "train")
+    target, scales = fault_size_targets(dataset, idx)
+    assert target.shape == (idx.size, len(SIZE_TARGETS)) and target.dtype == np.float32
+    assert scales.tolist() == [2.5e-3, 3.0e-3, 0.5, 1.0e-3]  # conf/scenario/default.yaml
+    with h5py.File(dataset) as f:
+        ids = f["instances/instance_id"][()].tolist()
+        faults = f["instances/faults"][()]
+        window_ids = f["labels/instance_id"][()][idx]
+        face = 0.025  # both members of seed_dynamics
+    for j, inst in enumerate(window_ids):
+        fl = json_.loads(faults[ids.index(int(inst))])
+        cracks = [f["depth"] for f in fl if f["type"] == "crack"]
+        spalls = [f for f in fl if f["type"] == "spall"]
+        assert target[j, 0] == pytest.approx(max(cracks, default=0.0) / 2.5e-3, rel=1e-6)
+        assert target[j, 1] == pytest.approx(max((f["length"] for f in spalls), default=0.0)
+                                             / 3.0e-3, rel=1e-6)
+        assert target[j, 2] == pytest.approx(max((f["width"] for f in spalls), default=0.0)
+                                             / face / 0.5, rel=1e-6)
+    assert np.all((target >= 0) & (target <= 1)) and target.any()
+    m = run(train_cfg(dataset, tmp_path / "z", "trainer.max_epochs=1",
+                      "trainer.loss_weights.fault_size=10.0"))
+    sizes = m["test"]["fault_size"]
+    assert set(sizes) <= set(SIZE_TARGETS) and sizes
+    for r in sizes.values():
+        assert r["windows"] > 0 and r["mean_absolute_error"] >= 0 and r["mean"] > 0
+    _, ck = load_checkpoint(tmp_path / "z" / "best.pt")
+    assert ck["classes"]["fault_size"] == len(SIZE_TARGETS)
+    assert "Fault sizes estimated" in (tmp_path / "z" / "report.md").read_text()
+    with pytest.raises(ParameterError, match="unknown task.*fault_typ"):
+        run(train_cfg(dataset, tmp_path / "t", "+trainer.loss_weights.fault_typ=1.0"))
 
 
 def test_ingest_then_evaluate(trained, dataset, tmp_path):
@@ -596,14 +638,18 @@ def test_factorised_fault_type_is_two_part_detectors():
         MultiHead(8, {"fault_type": 3}, factorised_fault_type=True)
 
 
-def test_factorised_head_trains_and_reloads(encoder_dataset, tmp_path):
+def test_factorised_head_and_fault_sizes_train_on_cached_averages_and_reload(encoder_dataset,
+                                                                             tmp_path):
     m = run(train_cfg(encoder_dataset, tmp_path / "f", "model=tsa_cnn", "data.augment.shift=0",
-                      "trainer.max_epochs=1", "model.factorised_fault_type=true"))
+                      "trainer.max_epochs=1", "model.factorised_fault_type=true",
+                      "trainer.loss_weights.fault_size=10.0"))
     model, ck = load_checkpoint(tmp_path / "f" / "best.pt")
     assert model.heads.factorised_fault_type and "factorised_fault_type: true" in ck["config"]
     assert model.heads.heads["fault_type"].out_features == 2
+    assert model.heads.heads["fault_size"].out_features == 4
     again = evaluate(tmp_path / "f" / "best.pt", encoder_dataset, "test")
     assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]
+    assert again["fault_size"] == m["test"]["fault_size"]
 
 
 def test_cached_averages_are_those_of_the_augmented_window(encoder_dataset):

@@ -27,7 +27,7 @@ from torch.utils.data import Dataset
 
 from gearsim import ParameterError
 
-from .data import TASKS, GearWindows
+from .data import GearWindows
 
 __all__ = ["CachedFrontEnd", "supports_cache"]
 
@@ -139,5 +139,5 @@ class CachedFrontEnd(Dataset):
         gain, sigma, k, sign = (np.array([d[j] for d in draws]) for j in range(4))
         sel = {key: torch.from_numpy(v[idx]) for key, v in self.parts.items()}
         x = self._combine(sel, gain, sigma, k, sign)
-        return [({s: v[j] for s, v in x.items()}, {t: self.labels[t][i] for t in TASKS})
+        return [({s: v[j] for s, v in x.items()}, {t: v[i] for t, v in self.labels.items()})
                 for j, i in enumerate(idx)]

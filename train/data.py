@@ -12,9 +12,15 @@ from torch.utils.data import Dataset
 
 from datagen.schema import CLASS_NAMES, DatasetError, check_dataset
 
-__all__ = ["GearWindows", "split_indices", "channel_statistics", "TASKS"]
+__all__ = ["GearWindows", "split_indices", "channel_statistics", "fault_size_targets", "TASKS",
+           "SIZE_TARGETS"]
 
 TASKS = ("fault_type", "severity", "location")
+
+#: the fault sizes a model may also estimate (``trainer.loss_weights.fault_size`` > 0), each the
+#: largest over the window's instance's faults (0 where it has none of that kind), divided by the
+#: largest the dataset's scenario draws (:func:`fault_size_targets`)
+SIZE_TARGETS = ("crack_depth", "spall_length", "spall_width", "spall_depth")
 
 
 def split_indices(path, split: str) -> np.ndarray:
@@ -54,6 +60,56 @@ def channel_statistics(path, indices) -> tuple[np.ndarray, np.ndarray]:
     return mean, std
 
 
+def fault_size_targets(path, indices) -> tuple[np.ndarray, np.ndarray]:
+    """The :data:`SIZE_TARGETS` of the windows ``indices`` of a generated dataset.
+
+    Returns the targets (n, 4), dimensionless in [0, 1], and their scales (4,): the largest
+    crack depth (m), spall length (m), spall width (as a share of the face width) and spall
+    depth (m) of the dataset's scenario (``conf/scenario``, from the config stored in the
+    file). A spall's width enters as its share of its gear's face width. Recordings (no fault
+    lists, no scenario) raise :class:`DatasetError`.
+    """
+    import json
+
+    import h5py
+    from omegaconf import OmegaConf
+    with h5py.File(path, "r") as f:
+        if "faults" not in f.get("instances", {}) or "config" not in f.attrs:
+            raise DatasetError(f"{path}: no fault sizes (instances/faults and the generator's "
+                               "config): trainer.loss_weights.fault_size needs a generated "
+                               "dataset")
+        ids = f["instances/instance_id"][()]
+        stored = f["instances/faults"][()]
+        window_ids = f["labels/instance_id"][()][np.asarray(indices)]
+        cfg = OmegaConf.create(str(f.attrs["config"]))
+    from datagen.generate import prepare_config
+    pair = prepare_config(cfg).__dict__["_pair"]
+    sc = cfg.scenario
+    scales = np.array([np.max(sc.crack_depth), np.max(sc.spall_length),
+                       np.max(sc.spall_width_fraction), np.max(sc.spall_depth)], dtype=float)
+    row = {int(i): k for k, i in enumerate(ids)}
+    per_instance = {}
+    out = np.zeros((len(window_ids), len(SIZE_TARGETS)), dtype=np.float32)
+    for j, inst in enumerate(window_ids):
+        k = row.get(int(inst))
+        if k is None:
+            raise DatasetError(f"{path}: labels/instance_id {int(inst)} is not in /instances")
+        if k not in per_instance:
+            v = np.zeros(len(SIZE_TARGETS))
+            raw = stored[k].decode() if isinstance(stored[k], bytes) else str(stored[k])
+            for fault in json.loads(raw):
+                if fault["type"] == "crack":
+                    v[0] = max(v[0], float(fault["depth"]))
+                else:
+                    face = getattr(pair, fault["member"]).face_width
+                    v[1:] = np.maximum(v[1:], [float(fault["length"]),
+                                               float(fault["width"]) / face,
+                                               float(fault["depth"])])
+            per_instance[k] = v / scales
+        out[j] = per_instance[k]
+    return out, scales
+
+
 class GearWindows(Dataset):
     """Windows of one split with their labels, normalised with given statistics.
 
@@ -72,9 +128,13 @@ class GearWindows(Dataset):
         Seed of the augmentation stream (deterministic per epoch and index).
     fixed_channels : sequence of int
         Channels that noise and gain leave alone (an encoder's angle).
+    fault_sizes : array (n, 4), optional
+        :func:`fault_size_targets` of the windows, given to the model as the label
+        ``fault_size`` beside the classes.
     """
 
-    def __init__(self, path, indices, mean, std, augment=None, seed=0, fixed_channels=()):
+    def __init__(self, path, indices, mean, std, augment=None, seed=0, fixed_channels=(),
+                 fault_sizes=None):
         self.path = str(path)
         self.indices = np.asarray(indices)
         self.mean = np.asarray(mean, dtype=np.float32)[:, None]
@@ -91,6 +151,12 @@ class GearWindows(Dataset):
                 if f"labels/{task}" not in f:
                     raise DatasetError(f"{path}: missing /labels/{task} needed for training")
             self.labels = {t: f[f"labels/{t}"][()][self.indices].astype(np.int64) for t in TASKS}
+        if fault_sizes is not None:
+            fault_sizes = np.asarray(fault_sizes, dtype=np.float32)
+            if fault_sizes.shape != (self.indices.size, len(SIZE_TARGETS)):
+                raise ValueError(f"fault_sizes must have shape ({self.indices.size}, "
+                                 f"{len(SIZE_TARGETS)}), got {fault_sizes.shape}")
+            self.labels["fault_size"] = fault_sizes
 
     def __len__(self):
         return self.indices.size
@@ -119,7 +185,7 @@ class GearWindows(Dataset):
             if self.augment.get("shift"):
                 x = np.roll(x, int(rng.integers(-self.augment["shift"], self.augment["shift"] + 1)),
                             axis=-1)
-        y = {t: self.labels[t][i] for t in TASKS}
+        y = {t: v[i] for t, v in self.labels.items()}
         return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32)), y
 
     def __getstate__(self):

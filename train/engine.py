@@ -24,7 +24,8 @@ from datagen.schema import CLASS_NAMES, SCHEMA_VERSION, DatasetError, check_data
 from gearsim import ParameterError
 
 from . import distributed
-from .data import TASKS, GearWindows, channel_statistics, split_indices
+from .data import (SIZE_TARGETS, TASKS, GearWindows, channel_statistics, fault_size_targets,
+                   split_indices)
 
 ANGLE_CHANNELS = ("pinion_angle",)
 
@@ -66,6 +67,7 @@ def _predict(model, loader, device):
     preds = {t: [] for t in TASKS}
     probs = {t: [] for t in TASKS}
     truth = {t: [] for t in TASKS}
+    sizes = []
     with torch.no_grad():
         for x, y in loader:
             out = model(_to(x, device))
@@ -74,8 +76,12 @@ def _predict(model, loader, device):
                 probs[t].append(p)
                 preds[t].append(p.argmax(1))
                 truth[t].append(y[t])
-    return ({t: torch.cat(preds[t]).numpy() for t in TASKS},
-            {t: torch.cat(probs[t]).numpy() for t in TASKS},
+            if "fault_size" in out:
+                sizes.append(out["fault_size"].float().cpu())
+    probs = {t: torch.cat(probs[t]).numpy() for t in TASKS}
+    if sizes:  # a model with the fault-size head: its estimates ride along with the classes'
+        probs["fault_size"] = torch.cat(sizes).numpy()
+    return ({t: torch.cat(preds[t]).numpy() for t in TASKS}, probs,
             {t: torch.cat(truth[t]).numpy() for t in TASKS})
 
 
@@ -164,6 +170,7 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
     info = check_dataset(path)
     idx = split_indices(path, split)
     summed, truth = None, None  # the members' probabilities summed: the mean's argmax
+    sizes = []  # the fault-size estimates of the members that have the head
     for c in paths:
         model, ck = load_checkpoint(c)
         if info["samples"] != ck["window_samples"] or len(info["channels"]) != ck["in_channels"]:
@@ -173,9 +180,14 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
         ds = GearWindows(path, idx, ck["mean"], ck["std"])
         _, probs, truth = _predict(model, _loader(ds, batch_size, False, 0, 0),
                                    torch.device("cpu"))
-        summed = probs if summed is None else {t: summed[t] + probs[t] for t in TASKS}
+        if "fault_size" in probs:
+            sizes.append(probs["fault_size"])
+        summed = ({t: probs[t] for t in TASKS} if summed is None
+                  else {t: summed[t] + probs[t] for t in TASKS})
     pred = {t: np.argmax(summed[t], axis=1) for t in TASKS}
     m = _metrics(pred, truth)
+    if sizes and _instance_column(path, idx, "faults") is not None:
+        m["fault_size"] = _size_errors(np.mean(sizes, axis=0), *fault_size_targets(path, idx))
     snr = _window_snr(path, idx)
     if snr is not None:
         m["by_snr"] = _by_snr(pred, truth, snr)
@@ -198,6 +210,23 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
 #: SNR bands (dB) of the breakdown in :func:`evaluate`: ``SNR_BAND_WIDTH`` wide from a
 #: multiple of it (the domains draw their SNR uniformly over 3-30 dB ranges)
 SNR_BAND_WIDTH = 5.0
+
+
+def _size_errors(estimate, target, scales) -> dict:
+    """Mean absolute error of the fault-size estimates, per :data:`SIZE_TARGETS`, on the
+    windows whose instance has that kind of fault (m; the spall width as a share of the face
+    width), next to the mean size there and the error of always guessing that mean."""
+    out = {}
+    for j, name in enumerate(SIZE_TARGETS):
+        present = target[:, j] > 0
+        if not present.any():
+            continue
+        true = target[present, j] * scales[j]
+        est = estimate[present, j] * scales[j]
+        out[name] = {"windows": int(present.sum()), "mean": float(true.mean()),
+                     "mean_absolute_error": float(np.mean(np.abs(est - true))),
+                     "error_of_the_mean": float(np.mean(np.abs(true - true.mean())))}
+    return out
 
 
 def _instance_column(path, idx, name):
@@ -528,7 +557,7 @@ def _cached(cfg, model, train_ds, val_ds, augment, angles, device, ctx):
         raise ParameterError(f"trainer.cache_front_end=true but model {cfg.model._target_} has "
                              "no cacheable front end (only model=tsa_cnn has)")
     plain = GearWindows(train_ds.path, train_ds.indices, train_ds.mean[:, 0], train_ds.std[:, 0],
-                        fixed_channels=angles)
+                        fixed_channels=angles, fault_sizes=train_ds.labels.get("fault_size"))
     cached_train = CachedFrontEnd(model, plain, augment, cfg.seed,
                                   cfg.trainer.get("noise_realisations", 4), device=device)
     cached_val = CachedFrontEnd(model, val_ds, None, cfg.seed, 0, device=device)
@@ -576,10 +605,24 @@ def _run(cfg, ctx) -> dict:
     if angles and augment and augment.get("shift"):
         raise ParameterError("data.augment.shift must be 0 with a pinion_angle channel (a "
                              "circular shift breaks the angle): add data.augment.shift=0")
+    unknown = set(cfg.trainer.loss_weights) - set(TASKS) - {"fault_size"}
+    if unknown:
+        raise ParameterError(f"trainer.loss_weights: unknown task(s) {sorted(unknown)}; the "
+                             f"tasks are {', '.join(TASKS)} and fault_size")
+    weights = {t: float(cfg.trainer.loss_weights.get(t, 0.0)) for t in TASKS}
+    size_weight = float(cfg.trainer.loss_weights.get("fault_size", 0.0))
+    if min(*weights.values(), size_weight) < 0:
+        raise ParameterError(f"trainer.loss_weights must be >= 0, got "
+                             f"{dict(cfg.trainer.loss_weights)}")
+    va_idx = split_indices(path, "val")
+    sizes = ((fault_size_targets(path, tr_idx)[0], fault_size_targets(path, va_idx)[0])
+             if size_weight > 0 else (None, None))
     train_ds = GearWindows(path, tr_idx, mean, std, augment=augment, seed=cfg.seed,
-                           fixed_channels=angles)
-    val_ds = GearWindows(path, split_indices(path, "val"), mean, std, fixed_channels=angles)
-    classes = CLASS_COUNTS
+                           fixed_channels=angles, fault_sizes=sizes[0])
+    val_ds = GearWindows(path, va_idx, mean, std, fixed_channels=angles, fault_sizes=sizes[1])
+    classes = dict(CLASS_COUNTS)
+    if size_weight > 0:  # a regression head beside the classes: the fault sizes
+        classes["fault_size"] = len(SIZE_TARGETS)
     _resolve_teeth(cfg, path)
     _resolve_revolutions(cfg, info, path)
     try:
@@ -591,7 +634,6 @@ def _run(cfg, ctx) -> dict:
         raise
     model = model.to(device)
     _check_order_tracking(model, info, _speed_range(path))
-    weights = {t: float(cfg.trainer.loss_weights.get(t, 0.0)) for t in TASKS}
     model = ctx.wrap(model, find_unused_parameters=min(weights.values()) <= 0)
     optimizer = instantiate(cfg.optim)(params=model.parameters())
     scheduler = _scheduler(cfg, optimizer)
@@ -635,6 +677,9 @@ def _run(cfg, ctx) -> dict:
             out = model(x)
             loss = sum(weights[t] * loss_fn(out[t], y[t].to(device)) for t in TASKS
                        if weights[t] > 0)
+            if size_weight > 0:
+                loss = loss + size_weight * torch.nn.functional.mse_loss(
+                    out["fault_size"], y["fault_size"].to(device))
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -725,6 +770,17 @@ def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
                            f"({r['windows']}; {r['called_healthy']:.2f})")
             lines.append(f"| {sev} | " + " | ".join(row) + " |")
         lines += ["", f"![by SNR {name}](by_snr_{Path(p).stem}_{split}.png)"]
+    for name in evals:
+        sizes = metrics[name].get("fault_size")
+        if not sizes:
+            continue
+        lines += ["", f"Fault sizes estimated on `{name}` (the windows with that kind of fault; "
+                  "m, the spall width as a share of the face width):", "",
+                  "| size | windows | mean | mean absolute error | error of always the mean |",
+                  "|---|---|---|---|---|"]
+        for key, r in sizes.items():
+            lines.append(f"| {key} | {r['windows']} | {r['mean']:.3g} | "
+                         f"{r['mean_absolute_error']:.3g} | {r['error_of_the_mean']:.3g} |")
     for name in evals:
         by = metrics[name].get("by_arrangement")
         if not by or not by["rows"]:
