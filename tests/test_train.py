@@ -308,6 +308,14 @@ def test_fault_sizes_as_a_regression_target(dataset, tmp_path):
         assert r["windows"] > 0 and r["mean_absolute_error"] >= 0 and r["mean"] > 0
     _, ck = load_checkpoint(tmp_path / "z" / "best.pt")
     assert ck["classes"]["fault_size"] == len(SIZE_TARGETS)
+    assert list(ck["fault_size_scales"].values()) == scales.tolist()
+    from train.predict import predict_recording
+    r = predict_recording(tmp_path / "z" / "best.pt", _recording(tmp_path, dataset, "npy"),
+                          20000.0)
+    assert len(r["per_window"]["fault_size"]) == 3 and r["per_window"]["fault_type"]
+    est = np.array([list(w.values()) for w in r["per_window"]["fault_size"]])
+    assert np.all(est >= 0) and np.allclose(est.mean(axis=0),
+                                            list(r["aggregate"]["fault_size"].values()))
     assert "Fault sizes estimated" in (tmp_path / "z" / "report.md").read_text()
     with pytest.raises(ParameterError, match="unknown task.*fault_typ"):
         run(train_cfg(dataset, tmp_path / "t", "+trainer.loss_weights.fault_typ=1.0"))

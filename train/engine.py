@@ -222,7 +222,7 @@ def _size_errors(estimate, target, scales) -> dict:
         if not present.any():
             continue
         true = target[present, j] * scales[j]
-        est = estimate[present, j] * scales[j]
+        est = np.clip(estimate[present, j], 0.0, None) * scales[j]
         out[name] = {"windows": int(present.sum()), "mean": float(true.mean()),
                      "mean_absolute_error": float(np.mean(np.abs(est - true))),
                      "error_of_the_mean": float(np.mean(np.abs(true - true.mean())))}
@@ -615,8 +615,11 @@ def _run(cfg, ctx) -> dict:
         raise ParameterError(f"trainer.loss_weights must be >= 0, got "
                              f"{dict(cfg.trainer.loss_weights)}")
     va_idx = split_indices(path, "val")
-    sizes = ((fault_size_targets(path, tr_idx)[0], fault_size_targets(path, va_idx)[0])
-             if size_weight > 0 else (None, None))
+    sizes, size_scales = (None, None), None
+    if size_weight > 0:
+        (train_sizes, size_scales), (val_sizes, _) = (fault_size_targets(path, tr_idx),
+                                                      fault_size_targets(path, va_idx))
+        sizes = (train_sizes, val_sizes)
     train_ds = GearWindows(path, tr_idx, mean, std, augment=augment, seed=cfg.seed,
                            fixed_channels=angles, fault_sizes=sizes[0])
     val_ds = GearWindows(path, va_idx, mean, std, fixed_channels=angles, fault_sizes=sizes[1])
@@ -644,6 +647,8 @@ def _run(cfg, ctx) -> dict:
             "mean": [float(v) for v in mean], "std": [float(v) for v in std],
             "class_names": {t: list(CLASS_NAMES[t]) for t in TASKS},
             "sample_rate": info["sample_rate"], "speed_range_rpm": _speed_range(path)}
+    if size_scales is not None:  # what the fault-size head's 0..1 outputs are fractions of
+        meta["fault_size_scales"] = {k: float(v) for k, v in zip(SIZE_TARGETS, size_scales)}
     start_epoch, best, best_epoch, history, stale = 0, -math.inf, -1, [], 0
     last = out_dir / "last.pt"
     ck = None

@@ -24,7 +24,11 @@ __all__ = ["predict_recording"]
 
 def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = None,
                       variable: str | None = None) -> dict:
-    """Per-window and aggregated predictions (class names and probabilities) of a recording."""
+    """Per-window and aggregated predictions (class names and probabilities) of a recording.
+
+    A checkpoint trained with ``trainer.loss_weights.fault_size`` also gives its fault-size
+    estimates (``fault_size``: crack depth, spall length and depth in m, spall width as a share
+    of the face width; the aggregate is their mean over the windows)."""
     model, ck = load_checkpoint(checkpoint)
     x, file_rate = read_recording(path, variable)
     if file_rate is not None and abs(file_rate - sample_rate) > 1e-9 * sample_rate:
@@ -47,6 +51,12 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
         out = model.eval()(torch.from_numpy(((w - mean) / std).astype(np.float32)))
     result = {"windows": int(w.shape[0]), "warning": warning, "per_window": {},
               "aggregate": {}}
+    sizes = out.pop("fault_size", None)
+    if sizes is not None:  # the fault-size head: fractions of the training scenario's largest
+        scales = ck["fault_size_scales"]
+        est = np.clip(sizes.numpy(), 0.0, None) * np.array(list(scales.values()))
+        result["per_window"]["fault_size"] = [dict(zip(scales, map(float, e))) for e in est]
+        result["aggregate"]["fault_size"] = dict(zip(scales, map(float, est.mean(axis=0))))
     for task, logits in out.items():
         p = torch.softmax(logits, dim=1).numpy()
         names = ck["class_names"][task]
