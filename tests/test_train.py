@@ -423,6 +423,21 @@ def test_band_limited_order_tracking_is_exact_where_linear_interpolation_is_not(
     assert errors["linear"] > 20 * errors["lanczos"]
 
 
+def test_order_tracking_in_chunks_changes_nothing(monkeypatch):
+    # the grid points are resampled in chunks (train.models.TRACK_CHUNK_ELEMENTS): chunks of
+    # 64 points, not a divisor of the grid, give the bits of one chunk for all
+    import train.models as models
+    orders = {26 * k: 1.0 / k for k in range(1, 10)}
+    x, _ = _encoder_window(orders)
+    other = x.copy()
+    other[:, 0] = 0.5 * x[:, 0, ::-1]  # a second window: another signal on the same angle
+    x = torch.from_numpy(np.concatenate([x, other]))
+    whole, first = models.order_track(x, -1, 1040, 2 * 1040 + 7)
+    monkeypatch.setattr(models, "TRACK_CHUNK_ELEMENTS", 1)
+    chunked, first_c = models.order_track(x, -1, 1040, 2 * 1040 + 7)
+    assert first_c == first and torch.equal(chunked, whole)
+
+
 def test_order_tracking_low_passes_instead_of_aliasing():
     # at 800 rpm a revolution holds 1500 raw samples but only 1040 grid points: a tone at
     # order 700 (9.3 kHz) lies above the grid's Nyquist order 520 and must not fold back
