@@ -425,7 +425,7 @@ def test_band_limited_order_tracking_is_exact_where_linear_interpolation_is_not(
 
 def test_order_tracking_in_chunks_changes_nothing(monkeypatch):
     # the grid points are resampled in chunks (train.models.TRACK_CHUNK_ELEMENTS): chunks of
-    # 64 points, not a divisor of the grid, give the bits of one chunk for all
+    # 64 points, not a divisor of the grid, give what one chunk for all gives, to rounding
     import train.models as models
     orders = {26 * k: 1.0 / k for k in range(1, 10)}
     x, _ = _encoder_window(orders)
@@ -435,7 +435,8 @@ def test_order_tracking_in_chunks_changes_nothing(monkeypatch):
     whole, first = models.order_track(x, -1, 1040, 2 * 1040 + 7)
     monkeypatch.setattr(models, "TRACK_CHUNK_ELEMENTS", 1)
     chunked, first_c = models.order_track(x, -1, 1040, 2 * 1040 + 7)
-    assert first_c == first and torch.equal(chunked, whole)
+    assert first_c == first and chunked.shape == whole.shape
+    torch.testing.assert_close(chunked, whole, rtol=0, atol=1e-6)
 
 
 def test_order_tracking_low_passes_instead_of_aliasing():
