@@ -275,19 +275,26 @@ def test_detection_index_scales_with_snr_and_severity():
     assert np.all(np.isinf(clean["d_prime"]))
 
 
-def test_detectability_of_a_crack_beside_its_spall(monkeypatch):
-    """Crack + spall instances get the spall and the crack twin; nothing else does."""
-    from scipy.special import ndtr
+@pytest.fixture
+def simulated(monkeypatch):
+    """The fault sets of every batch that datagen.detectability simulates, batch by batch."""
     import datagen.detectability as detectability
-    from datagen.detectability import summarise, table
-    from gearsim import Crack, Spall, simulate_batch
-    simulated = []
+    from gearsim import simulate_batch
+    batches = []
 
     def recording(pair, cases, **kw):
-        simulated.append([tuple(c["faults"]) for c in cases])
+        batches.append([tuple(c["faults"]) for c in cases])
         return simulate_batch(pair, cases, **kw)
 
     monkeypatch.setattr(detectability, "simulate_batch", recording)
+    return batches
+
+
+def test_detectability_of_a_crack_beside_its_spall(simulated):
+    """Crack + spall instances get the spall and the crack twin; nothing else does."""
+    from scipy.special import ndtr
+    from datagen.detectability import summarise, table
+    from gearsim import Crack, Spall
     composite = ("scenario.fault_type_probabilities={healthy: 0.0, crack: 0.0, spall: 0.5, "
                  "crack_spall: 0.5}")
     d = _detectability("domain.snr_db=[20,20]", composite)
@@ -365,18 +372,10 @@ def test_nearest_single_type_recovers_a_known_fault():
         nearest_single_type(pair, [crack, spall], [crack, spall], scenario)
 
 
-def test_detectability_against_the_nearest_spall_and_crack(monkeypatch):
+def test_detectability_against_the_nearest_spall_and_crack(simulated):
     """With ``nearest`` every crack + spall also gets its refitted spalls and cracks."""
-    import datagen.detectability as detectability
     from datagen.detectability import summarise, table
-    from gearsim import Crack, Spall, simulate_batch
-    simulated = []
-
-    def recording(pair, cases, **kw):
-        simulated.append([tuple(c["faults"]) for c in cases])
-        return simulate_batch(pair, cases, **kw)
-
-    monkeypatch.setattr(detectability, "simulate_batch", recording)
+    from gearsim import Crack, Spall
     d = _detectability("domain.snr_db=[20,20]", "n_instances=4", "scenario.fault_type_"
                        "probabilities={healthy: 0.0, crack: 0.0, spall: 0.5, crack_spall: 0.5}",
                        nearest=True)
