@@ -10,7 +10,7 @@ SHIFTED_INSTANCES ?= 300
 RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=65536 windows_per_instance=1 record_duration=3.5
 # trained on its cached averages (train/cache.py), with noise at an SNR drawn from 0-30 dB for
 # the noisier rig_shifted domain
-TRAINING := model=tsa_cnn data.augment.shift=0 "data.augment.snr_db=[0,30]" trainer.max_epochs=40 trainer.patience=40
+TRAINING := model=tsa_cnn data.augment.shift=0 "data.augment.snr_db=[0,30]" trainer.max_epochs=80 trainer.patience=80
 
 .PHONY: setup demo test bench validation
 

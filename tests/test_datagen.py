@@ -334,6 +334,7 @@ def test_nearest_single_type_recovers_a_known_fault():
     # a spall (a crack) refitted from other sizes towards a spall (a crack) finds it again;
     # towards a crack + spall on one tooth the spall cannot make the crack's part of the
     # stiffness, and the refit is never worse than the twin it starts from
+    import dataclasses
     import math
 
     from omegaconf import OmegaConf
@@ -348,10 +349,10 @@ def test_nearest_single_type_recovers_a_known_fault():
     start = gearsim.Spall("pinion", 3, center=0.99 * r, length=1.0e-3, width=3e-3,
                           depth=0.3e-3)
     (fit,), residual = nearest_single_type(pair, [target], [start], scenario)
-    assert residual < 5e-3
-    assert fit.center == pytest.approx(target.center, rel=2e-3)
-    assert fit.length == pytest.approx(target.length, rel=0.05)
-    assert fit.width == pytest.approx(target.width, rel=0.05)
+    assert residual < 2e-3
+    assert fit.center == pytest.approx(target.center, rel=1e-3)
+    assert fit.length == pytest.approx(target.length, rel=0.025)
+    assert fit.width == pytest.approx(target.width, rel=5e-3)
     crack = gearsim.Crack("gear", 5, depth=1.2e-3, angle=math.radians(45))
     (fit,), residual = nearest_single_type(
         pair, [crack], [gearsim.Crack("gear", 5, depth=0.8e-3, angle=math.radians(40))],
@@ -370,6 +371,16 @@ def test_nearest_single_type_recovers_a_known_fault():
     assert 0.1 < nearest <= twin
     with pytest.raises(gearsim.ParameterError, match="all cracks or all spalls"):
         nearest_single_type(pair, [crack, spall], [crack, spall], scenario)
+    # a range of one value is not refitted: the angle stays, the depth is found
+    fixed = OmegaConf.merge(scenario, {"crack_angle_deg": [40.0, 40.0]})
+    start = gearsim.Crack("gear", 5, depth=0.8e-3, angle=math.radians(40))
+    (fit,), residual = nearest_single_type(
+        pair, [dataclasses.replace(crack, angle=math.radians(40))], [start], fixed)
+    assert fit.angle == start.angle and fit.depth == pytest.approx(1.2e-3, rel=1e-3)
+    assert residual < 1e-4
+    none_free = OmegaConf.merge(fixed, {"crack_depth": [[0.8e-3, 0.8e-3]]})
+    (fit,), residual = nearest_single_type(pair, [crack], [start], none_free)
+    assert fit == start and 0.1 < residual < 1.0
 
 
 def test_detectability_against_the_nearest_spall_and_crack(simulated):

@@ -299,6 +299,8 @@ def test_fault_sizes_as_a_regression_target(dataset, tmp_path):
                                              / 3.0e-3, rel=1e-6)
         assert target[j, 2] == pytest.approx(max((f["width"] for f in spalls), default=0.0)
                                              / face / 0.5, rel=1e-6)
+        assert target[j, 3] == pytest.approx(max((f["depth"] for f in spalls), default=0.0)
+                                             / 1.0e-3, rel=1e-6)
     assert np.all((target >= 0) & (target <= 1)) and target.any()
     m = run(train_cfg(dataset, tmp_path / "z", "trainer.max_epochs=1",
                       "trainer.loss_weights.fault_size=10.0"))
@@ -306,19 +308,40 @@ def test_fault_sizes_as_a_regression_target(dataset, tmp_path):
     assert set(sizes) <= set(SIZE_TARGETS) and sizes
     for r in sizes.values():
         assert r["windows"] > 0 and r["mean_absolute_error"] >= 0 and r["mean"] > 0
-    _, ck = load_checkpoint(tmp_path / "z" / "best.pt")
+    model, ck = load_checkpoint(tmp_path / "z" / "best.pt")
     assert ck["classes"]["fault_size"] == len(SIZE_TARGETS)
     assert list(ck["fault_size_scales"].values()) == scales.tolist()
+    # the errors are those of the head's outputs times the checkpoint's scales, in metres
+    from train.data import GearWindows
+    test = split_indices(dataset, "test")
+    windows = GearWindows(dataset, test, ck["mean"], ck["std"])
+    with torch.no_grad():
+        raw = model.eval()(torch.stack([windows[i][0] for i in range(len(test))]))["fault_size"]
+    est = np.clip(raw.numpy(), 0.0, None) * scales
+    true = fault_size_targets(dataset, test)[0] * scales
+    cracked = true[:, 0] > 0
+    assert sizes["crack_depth"]["mean_absolute_error"] == pytest.approx(
+        np.mean(np.abs(est[cracked, 0] - true[cracked, 0])), rel=1e-5)
     from train.predict import predict_recording
     r = predict_recording(tmp_path / "z" / "best.pt", _recording(tmp_path, dataset, "npy"),
                           20000.0)
     assert len(r["per_window"]["fault_size"]) == 3 and r["per_window"]["fault_type"]
-    est = np.array([list(w.values()) for w in r["per_window"]["fault_size"]])
-    assert np.all(est >= 0) and np.allclose(est.mean(axis=0),
-                                            list(r["aggregate"]["fault_size"].values()))
+    per_window = np.array([list(w.values()) for w in r["per_window"]["fault_size"]])
+    np.testing.assert_allclose(per_window.mean(axis=0),
+                               list(r["aggregate"]["fault_size"].values()))
+    with h5py.File(dataset) as f:  # the recording is the first 3 windows of the dataset
+        first = torch.from_numpy(((f["signals"][:3] - np.asarray(ck["mean"])[:, None])
+                                  / np.asarray(ck["std"])[:, None]).astype(np.float32))
+    with torch.no_grad():
+        raw = model(first)["fault_size"].numpy()
+    np.testing.assert_allclose(per_window, np.clip(raw, 0.0, None) * scales, rtol=1e-5,
+                               atol=1e-12)
     assert "Fault sizes estimated" in (tmp_path / "z" / "report.md").read_text()
     with pytest.raises(ParameterError, match="unknown task.*fault_typ"):
         run(train_cfg(dataset, tmp_path / "t", "+trainer.loss_weights.fault_typ=1.0"))
+    # resuming the run without the head is refused before it fails in load_state_dict
+    with pytest.raises(ParameterError, match="another heads"):
+        run(train_cfg(dataset, tmp_path / "z", "trainer.max_epochs=2"))
 
 
 def test_ingest_then_evaluate(trained, dataset, tmp_path):

@@ -180,14 +180,16 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
         ds = GearWindows(path, idx, ck["mean"], ck["std"])
         _, probs, truth = _predict(model, _loader(ds, batch_size, False, 0, 0),
                                    torch.device("cpu"))
-        if "fault_size" in probs:
-            sizes.append(probs["fault_size"])
+        if "fault_size" in probs:  # fractions of this member's training scenario's largest
+            sizes.append(np.clip(probs["fault_size"], 0.0, None)
+                         * np.array(list(ck["fault_size_scales"].values())))
         summed = ({t: probs[t] for t in TASKS} if summed is None
                   else {t: summed[t] + probs[t] for t in TASKS})
     pred = {t: np.argmax(summed[t], axis=1) for t in TASKS}
     m = _metrics(pred, truth)
     if sizes and _instance_column(path, idx, "faults") is not None:
-        m["fault_size"] = _size_errors(np.mean(sizes, axis=0), *fault_size_targets(path, idx))
+        target, scales = fault_size_targets(path, idx)
+        m["fault_size"] = _size_errors(np.mean(sizes, axis=0), target * scales)
     snr = _window_snr(path, idx)
     if snr is not None:
         m["by_snr"] = _by_snr(pred, truth, snr)
@@ -212,17 +214,18 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
 SNR_BAND_WIDTH = 5.0
 
 
-def _size_errors(estimate, target, scales) -> dict:
-    """Mean absolute error of the fault-size estimates, per :data:`SIZE_TARGETS`, on the
-    windows whose instance has that kind of fault (m; the spall width as a share of the face
-    width), next to the mean size there and the error of always guessing that mean."""
+def _size_errors(estimate, true_sizes) -> dict:
+    """Mean absolute error of the fault-size estimates (windows, :data:`SIZE_TARGETS`; m, the
+    spall width as a share of the face width) against the true sizes, per size on the windows
+    whose instance has that kind of fault, next to the mean size there and the error of always
+    guessing that mean."""
     out = {}
     for j, name in enumerate(SIZE_TARGETS):
-        present = target[:, j] > 0
+        present = true_sizes[:, j] > 0
         if not present.any():
             continue
-        true = target[present, j] * scales[j]
-        est = np.clip(estimate[present, j], 0.0, None) * scales[j]
+        true = true_sizes[present, j]
+        est = estimate[present, j]
         out[name] = {"windows": int(present.sum()), "mean": float(true.mean()),
                      "mean_absolute_error": float(np.mean(np.abs(est - true))),
                      "error_of_the_mean": float(np.mean(np.abs(true - true.mean())))}
@@ -525,7 +528,9 @@ def _check_resumable(ck, cfg, meta, last) -> None:
             ("model", OmegaConf.to_container(cfg.model, resolve=True),
              OmegaConf.to_container(saved.get("model", {}), resolve=True)),
             ("in_channels", meta["in_channels"], ck.get("in_channels")),
-            ("window_samples", meta["window_samples"], ck.get("window_samples"))):
+            ("window_samples", meta["window_samples"], ck.get("window_samples")),
+            ("heads (trainer.loss_weights.fault_size on or off)", meta["classes"],
+             ck.get("classes"))):
         if now != before:
             raise ParameterError(
                 f"{last} was trained with another {key} ({before} against {now} now): choose "

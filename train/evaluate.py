@@ -30,6 +30,8 @@ def main(cfg: DictConfig) -> None:
         print(json.dumps({"by_snr": m["by_snr"]}))
     if "by_arrangement" in m:  # fault type by where the faults sit (one tooth, ...)
         print(json.dumps({"by_arrangement": m["by_arrangement"]}))
+    if "fault_size" in m:  # a checkpoint with the fault-size head: its errors (m)
+        print(json.dumps({"fault_size": m["fault_size"]}))
 
 
 if __name__ == "__main__":
