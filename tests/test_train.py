@@ -355,6 +355,10 @@ def test_ingest_then_evaluate(trained, dataset, tmp_path):
     assert r == {"recordings": 2, "windows": 6}
     m = evaluate(trained, tmp_path / "rec.h5", "test")
     assert sum(map(sum, m["fault_type"]["confusion"])) == 6
+    assert "by_arrangement" not in m  # recordings: no fault lists, no gear pair
+    from train.data import dataset_config
+    assert dataset_config(tmp_path / "rec.h5") is None
+    assert dataset_config(dataset).__dict__["_pair"].pinion.teeth == 26
     (tmp_path / "bad.csv").write_text("file,fault_type,severity,location\nrec.csv,broken,0,none\n")
     with pytest.raises(ParameterError, match="fault_type must be one of"):
         ingest(tmp_path / "bad.h5", tmp_path / "bad.csv", 20000.0, window=1024)

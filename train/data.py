@@ -10,10 +10,12 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from omegaconf import DictConfig
+
 from datagen.schema import CLASS_NAMES, DatasetError, check_dataset
 
-__all__ = ["GearWindows", "split_indices", "channel_statistics", "fault_size_targets", "TASKS",
-           "SIZE_TARGETS"]
+__all__ = ["GearWindows", "split_indices", "channel_statistics", "dataset_config",
+           "fault_size_targets", "TASKS", "SIZE_TARGETS"]
 
 TASKS = ("fault_type", "severity", "location")
 
@@ -60,6 +62,26 @@ def channel_statistics(path, indices) -> tuple[np.ndarray, np.ndarray]:
     return mean, std
 
 
+def dataset_config(path):
+    """The generator's config stored in a dataset, prepared (``datagen.generate.prepare_config``:
+    its gear pair is ``.__dict__["_pair"]``), or None for a file without one (recordings,
+    whose ``config`` attribute says where they were ingested from)."""
+    import h5py
+    from omegaconf import OmegaConf
+    from datagen.generate import config_from_yaml
+    with h5py.File(path, "r") as f:
+        text = f.attrs.get("config")
+    if text is None:
+        return None
+    try:
+        parsed = OmegaConf.create(str(text))
+    except Exception:  # noqa: BLE001 - any text that is not YAML is not a generator config
+        return None
+    if not isinstance(parsed, DictConfig) or "pair" not in parsed:
+        return None
+    return config_from_yaml(str(text))
+
+
 def fault_size_targets(path, indices) -> tuple[np.ndarray, np.ndarray]:
     """The :data:`SIZE_TARGETS` of the windows ``indices`` of a generated dataset.
 
@@ -72,7 +94,6 @@ def fault_size_targets(path, indices) -> tuple[np.ndarray, np.ndarray]:
     import json
 
     import h5py
-    from omegaconf import OmegaConf
     with h5py.File(path, "r") as f:
         if "faults" not in f.get("instances", {}) or "config" not in f.attrs:
             raise DatasetError(f"{path}: no fault sizes (instances/faults and the generator's "
@@ -81,9 +102,8 @@ def fault_size_targets(path, indices) -> tuple[np.ndarray, np.ndarray]:
         ids = f["instances/instance_id"][()]
         stored = f["instances/faults"][()]
         window_ids = f["labels/instance_id"][()][np.asarray(indices)]
-        cfg = OmegaConf.create(str(f.attrs["config"]))
-    from datagen.generate import prepare_config
-    pair = prepare_config(cfg).__dict__["_pair"]
+    cfg = dataset_config(path)
+    pair = cfg.__dict__["_pair"]
     sc = cfg.scenario
     scales = np.array([np.max(sc.crack_depth), np.max(sc.spall_length),
                        np.max(sc.spall_width_fraction), np.max(sc.spall_depth)], dtype=float)

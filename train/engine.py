@@ -24,8 +24,8 @@ from datagen.schema import CLASS_NAMES, SCHEMA_VERSION, DatasetError, check_data
 from gearsim import ParameterError
 
 from . import distributed
-from .data import (SIZE_TARGETS, TASKS, GearWindows, channel_statistics, fault_size_targets,
-                   split_indices)
+from .data import (SIZE_TARGETS, TASKS, GearWindows, channel_statistics, dataset_config,
+                   fault_size_targets, split_indices)
 
 ANGLE_CHANNELS = ("pinion_angle",)
 
@@ -290,14 +290,10 @@ def _window_arrangements(path, idx):
     """:func:`fault_arrangement` of each window's instance ("" for healthy ones), or None
     where the dataset has no fault lists (recordings)."""
     stored = _instance_column(path, idx, "faults")
-    if stored is None:
+    cfg = dataset_config(path)
+    if stored is None or cfg is None:
         return None
-    import h5py
-    from datagen.generate import config_from_yaml
-    with h5py.File(path, "r") as f:
-        if "config" not in f.attrs:
-            return None
-        pair = config_from_yaml(str(f.attrs["config"])).__dict__["_pair"]
+    pair = cfg.__dict__["_pair"]
     cache = {}
     out = []
     for s in stored:
@@ -494,10 +490,14 @@ def _resolve_teeth(cfg, path) -> None:
     wanted = [k for k in keys if cfg.model.get(k) is not None]
     if not wanted:
         return
-    import h5py
-    from datagen.generate import config_from_yaml
-    with h5py.File(path, "r") as f:
-        pair = config_from_yaml(str(f.attrs["config"])).__dict__["_pair"]
+    cfg_data = dataset_config(path)
+    if cfg_data is None:  # recordings (datagen.ingest) carry no gear pair: numbers as given
+        auto = [k for k in wanted if cfg.model[k] == "auto"]
+        if auto:
+            raise ParameterError(f"{path} holds no generator config, so model.{auto[0]}=auto "
+                                 "cannot be read from its gear pair: give the number of teeth")
+        return
+    pair = cfg_data.__dict__["_pair"]
     for key in wanted:
         teeth = int(getattr(pair, keys[key]).teeth)
         given = cfg.model[key]
