@@ -123,15 +123,6 @@ def _refit_bounds(scenario, fault, gear, active_radius):
             "depth": span(scenario.spall_depth)}
 
 
-def _stiffness_residual(pair, target, faults, body, points_per_mesh):
-    """``||k(faults) - k(target)|| / ||k(target) - k_healthy||`` over the angles of
-    :func:`nearest_single_type`."""
-    angles = _contact_angles(pair, tuple(target) + tuple(faults), points_per_mesh)
-    k = [mesh_stiffness(pair, f, body=body, angles=angles).stiffness
-         for f in (target, faults, ())]
-    return float(np.linalg.norm(k[1] - k[0]) / np.linalg.norm(k[0] - k[2]))
-
-
 def nearest_single_type(pair, target, start, scenario, body: str = "improved",
                         points_per_mesh: int = 40, max_evaluations: int = 300):
     """The faults ``start`` (all cracks or all spalls) with their sizes refitted so that the
@@ -185,7 +176,8 @@ def nearest_single_type(pair, target, start, scenario, body: str = "improved",
     # a parameter whose range is one value (e.g. crack_angle_deg: [45, 45]) is not refitted
     names = [(i, name) for i, r in enumerate(ranges) for name in r if r[name][1] > r[name][0]]
     if not names:
-        return start, _stiffness_residual(pair, target, start, body, points_per_mesh)
+        k = mesh_stiffness(pair, start, body=body, angles=angles).stiffness
+        return start, math.sqrt(float(np.sum((k - k_target) ** 2)) / scale)
     lo = np.array([ranges[i][n][0] for i, n in names])
     hi = np.array([ranges[i][n][1] for i, n in names])
 
@@ -211,10 +203,10 @@ def nearest_single_type(pair, target, start, scenario, body: str = "improved",
     best = minimize(objective, u0, method="Nelder-Mead",
                     options={"initial_simplex": simplex, "maxfev": int(max_evaluations),
                              "xatol": 1e-4, "fatol": 1e-8})
-    u = np.clip(best.x, 0.0, 1.0)
+    u, fun0 = np.clip(best.x, 0.0, 1.0), objective(u0)
     fun = objective(u)
-    if fun > objective(u0):  # never worse than the start
-        u, fun = u0, objective(u0)
+    if fun > fun0:  # never worse than the start
+        u, fun = u0, fun0
     return faults_at(u), math.sqrt(fun)
 
 

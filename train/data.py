@@ -15,7 +15,7 @@ from omegaconf import DictConfig
 from datagen.schema import CLASS_NAMES, DatasetError, check_dataset
 
 __all__ = ["GearWindows", "split_indices", "channel_statistics", "dataset_config",
-           "fault_size_targets", "TASKS", "SIZE_TARGETS"]
+           "fault_size_targets", "instance_column", "TASKS", "SIZE_TARGETS"]
 
 TASKS = ("fault_type", "severity", "location")
 
@@ -62,6 +62,24 @@ def channel_statistics(path, indices) -> tuple[np.ndarray, np.ndarray]:
     return mean, std
 
 
+def instance_column(path, idx, name):
+    """Column ``name`` of /instances for each window of ``idx`` (through the windows'
+    labels/instance_id), or None where the dataset has no such column."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        if name not in f.get("instances", {}):
+            return None
+        ids = f["instances/instance_id"][()]
+        column = f[f"instances/{name}"][()]
+        win = f["labels/instance_id"][()][idx]
+    order = np.argsort(ids)
+    pos = order[np.clip(np.searchsorted(ids, win, sorter=order), 0, ids.size - 1)]
+    if not np.array_equal(ids[pos], win):
+        raise DatasetError(f"{path}: labels/instance_id names instances not in /instances")
+    return column[pos]
+
+
 def dataset_config(path):
     """The generator's config stored in a dataset, prepared (``datagen.generate.prepare_config``:
     its gear pair is ``.__dict__["_pair"]``), or None for a file without one (recordings,
@@ -93,31 +111,22 @@ def fault_size_targets(path, indices) -> tuple[np.ndarray, np.ndarray]:
     """
     import json
 
-    import h5py
-    with h5py.File(path, "r") as f:
-        if "faults" not in f.get("instances", {}) or "config" not in f.attrs:
-            raise DatasetError(f"{path}: no fault sizes (instances/faults and the generator's "
-                               "config): trainer.loss_weights.fault_size needs a generated "
-                               "dataset")
-        ids = f["instances/instance_id"][()]
-        stored = f["instances/faults"][()]
-        window_ids = f["labels/instance_id"][()][np.asarray(indices)]
+    stored = instance_column(path, np.asarray(indices), "faults")
     cfg = dataset_config(path)
+    if stored is None or cfg is None:
+        raise DatasetError(f"{path}: no fault sizes (instances/faults and the generator's "
+                           "config): trainer.loss_weights.fault_size needs a generated dataset")
     pair = cfg.__dict__["_pair"]
     sc = cfg.scenario
     scales = np.array([np.max(sc.crack_depth), np.max(sc.spall_length),
                        np.max(sc.spall_width_fraction), np.max(sc.spall_depth)], dtype=float)
-    row = {int(i): k for k, i in enumerate(ids)}
-    per_instance = {}
-    out = np.zeros((len(window_ids), len(SIZE_TARGETS)), dtype=np.float32)
-    for j, inst in enumerate(window_ids):
-        k = row.get(int(inst))
-        if k is None:
-            raise DatasetError(f"{path}: labels/instance_id {int(inst)} is not in /instances")
+    per_instance = {}  # by the fault list's text: the windows of an instance share it
+    out = np.zeros((len(stored), len(SIZE_TARGETS)), dtype=np.float32)
+    for j, text in enumerate(stored):
+        k = text.decode() if isinstance(text, bytes) else str(text)
         if k not in per_instance:
             v = np.zeros(len(SIZE_TARGETS))
-            raw = stored[k].decode() if isinstance(stored[k], bytes) else str(stored[k])
-            for fault in json.loads(raw):
+            for fault in json.loads(k):
                 if fault["type"] == "crack":
                     v[0] = max(v[0], float(fault["depth"]))
                 else:

@@ -25,7 +25,7 @@ from gearsim import ParameterError
 
 from . import distributed
 from .data import (SIZE_TARGETS, TASKS, GearWindows, channel_statistics, dataset_config,
-                   fault_size_targets, split_indices)
+                   fault_size_targets, instance_column, split_indices)
 
 ANGLE_CHANNELS = ("pinion_angle",)
 
@@ -180,14 +180,13 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
         ds = GearWindows(path, idx, ck["mean"], ck["std"])
         _, probs, truth = _predict(model, _loader(ds, batch_size, False, 0, 0),
                                    torch.device("cpu"))
-        if "fault_size" in probs:  # fractions of this member's training scenario's largest
-            sizes.append(np.clip(probs["fault_size"], 0.0, None)
-                         * np.array(list(ck["fault_size_scales"].values())))
+        if "fault_size" in probs:
+            sizes.append(fault_sizes_in_si(probs["fault_size"], ck))
         summed = ({t: probs[t] for t in TASKS} if summed is None
                   else {t: summed[t] + probs[t] for t in TASKS})
     pred = {t: np.argmax(summed[t], axis=1) for t in TASKS}
     m = _metrics(pred, truth)
-    if sizes and _instance_column(path, idx, "faults") is not None:
+    if sizes and instance_column(path, idx, "faults") is not None:
         target, scales = fault_size_targets(path, idx)
         m["fault_size"] = _size_errors(np.mean(sizes, axis=0), target * scales)
     snr = _window_snr(path, idx)
@@ -214,6 +213,14 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
 SNR_BAND_WIDTH = 5.0
 
 
+def fault_sizes_in_si(outputs, ck) -> np.ndarray:
+    """The fault-size head's outputs (windows, :data:`SIZE_TARGETS`), fractions of the largest
+    sizes of the checkpoint's training scenario, in m (the spall width as a share of the face
+    width); negative outputs read as 0."""
+    scales = np.array(list(ck["fault_size_scales"].values()))
+    return np.clip(np.asarray(outputs), 0.0, None) * scales
+
+
 def _size_errors(estimate, true_sizes) -> dict:
     """Mean absolute error of the fault-size estimates (windows, :data:`SIZE_TARGETS`; m, the
     spall width as a share of the face width) against the true sizes, per size on the windows
@@ -232,28 +239,10 @@ def _size_errors(estimate, true_sizes) -> dict:
     return out
 
 
-def _instance_column(path, idx, name):
-    """Column ``name`` of /instances for each window of ``idx`` (through the windows'
-    labels/instance_id), or None where the dataset has no such column."""
-    import h5py
-
-    with h5py.File(path, "r") as f:
-        if name not in f.get("instances", {}):
-            return None
-        ids = f["instances/instance_id"][()]
-        column = f[f"instances/{name}"][()]
-        win = f["labels/instance_id"][()][idx]
-    order = np.argsort(ids)
-    pos = order[np.clip(np.searchsorted(ids, win, sorter=order), 0, ids.size - 1)]
-    if not np.array_equal(ids[pos], win):
-        raise DatasetError(f"{path}: labels/instance_id names instances not in /instances")
-    return column[pos]
-
-
 def _window_snr(path, idx):
     """SNR (dB) of each window's instance, or None where the dataset has none (noise-free
     domains, recordings)."""
-    snr = _instance_column(path, idx, "snr_db")
+    snr = instance_column(path, idx, "snr_db")
     if snr is None:
         return None
     out = snr.astype(float)
@@ -289,7 +278,7 @@ def fault_arrangement(faults, pinion_teeth: int, gear_teeth: int) -> str | None:
 def _window_arrangements(path, idx):
     """:func:`fault_arrangement` of each window's instance ("" for healthy ones), or None
     where the dataset has no fault lists (recordings)."""
-    stored = _instance_column(path, idx, "faults")
+    stored = instance_column(path, idx, "faults")
     cfg = dataset_config(path)
     if stored is None or cfg is None:
         return None

@@ -250,8 +250,9 @@ def order_track(x, angle_channel: int, samples_per_rev: int, n_points: int,
     # tap j of point i is raw sample lo + j - half + 1: padded index lo + j + 1
     windows = torch.nn.functional.pad(vib, (half, half), mode="replicate").unfold(2, 2 * half, 1)
     # in chunks of grid points, so that the gathered taps (b, chunk, c, taps) stay in the
-    # cache: the tsa_cnn front end 1.6 times faster than with all points at once (16384- and
-    # 65536-sample windows), the same to float32 rounding (einsum sums in another order)
+    # cache: the tsa_cnn front end 1.3 to 1.6 times faster than with all points at once
+    # (16384- and 65536-sample windows, docs/training.md), the same to float32 rounding
+    # (einsum sums in another order)
     chunk = max(64, TRACK_CHUNK_ELEMENTS // max(1, b * c * 2 * half))
     parts = []
     for i0 in range(0, n, chunk):

@@ -17,7 +17,7 @@ from datagen.recordings import cut_windows, read_recording
 from gearsim import ParameterError
 from gearsim.cli import exit_on_parameter_error
 
-from .engine import load_checkpoint
+from .engine import fault_sizes_in_si, load_checkpoint
 
 __all__ = ["predict_recording"]
 
@@ -53,10 +53,10 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
               "aggregate": {}}
     sizes = out.pop("fault_size", None)
     if sizes is not None:  # the fault-size head: fractions of the training scenario's largest
-        scales = ck["fault_size_scales"]
-        est = np.clip(sizes.numpy(), 0.0, None) * np.array(list(scales.values()))
-        result["per_window"]["fault_size"] = [dict(zip(scales, map(float, e))) for e in est]
-        result["aggregate"]["fault_size"] = dict(zip(scales, map(float, est.mean(axis=0))))
+        names = list(ck["fault_size_scales"])
+        est = fault_sizes_in_si(sizes.numpy(), ck)
+        result["per_window"]["fault_size"] = [dict(zip(names, map(float, e))) for e in est]
+        result["aggregate"]["fault_size"] = dict(zip(names, map(float, est.mean(axis=0))))
     for task, logits in out.items():
         p = torch.softmax(logits, dim=1).numpy()
         names = ck["class_names"][task]
