@@ -277,7 +277,8 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
             cases += [{**base, "faults": f} for f in twins]
         res = simulate_batch(pair, cases, duration=record / cfg.sample_rate,
                              sample_rate=cfg.sample_rate, transient=cfg.transient,
-                             body=cfg.body, grid_speed_range=band)
+                             body=cfg.body, grid_speed_range=band,
+                             outputs=["housing_acceleration"])
         x = res["housing_acceleration"]
         for j, k in enumerate(members):
             index, it = insts[k]

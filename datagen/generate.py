@@ -160,7 +160,8 @@ def compute_shard(cfg, shard: int) -> dict:
                     "parameters": insts[k]["parameters"],
                     "initial_angle": insts[k]["initial_angle"]} for k in members],
             duration=record / cfg.sample_rate, sample_rate=cfg.sample_rate,
-            transient=cfg.transient, body=cfg.body, grid_speed_range=band)
+            transient=cfg.transient, body=cfg.body, grid_speed_range=band,
+            outputs=cfg.channels)
         for name in cfg.channels:
             for row, k in enumerate(members):
                 out.setdefault(name, {})[k] = res[name][row]
@@ -258,7 +259,8 @@ def warm_up(cfg) -> None:
     simulation of the config's pair (its result is discarded)."""
     import h5py  # noqa: F401
     simulate_batch(build_pair(cfg), [{}], duration=2.0 / cfg.sample_rate,
-                   sample_rate=cfg.sample_rate, transient=0.0, body=cfg.body)
+                   sample_rate=cfg.sample_rate, transient=0.0, body=cfg.body,
+                   outputs=cfg.channels)
 
 
 def _start_method() -> str:

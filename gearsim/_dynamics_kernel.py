@@ -181,8 +181,8 @@ def _quadratic(a, m, b, u):
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
                       row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te,
-                      chain, nm, n_pre, t_out, out_sig, out_state, store_state, X, theta_m, dense,
-                      s, t, sn, k1, k2, k3, k4, dn, si, di, c, ch, xi, ORD, AMP, BS, BC, TS, TC):
+                      chain, nm, n_pre, t_out, out_sig, out_state, store_state, mesh_out, X,
+                      theta_m, dense, s, t, sn, k1, k2, k3, k4, dn, si, di, c, ch, xi, ORD, AMP, BS, BC, TS, TC):
     """All the steps of sample b, in the work arrays given.
 
     Compiled without numba's reference counting (``_nrt=False``, a numba option since 0.4x):
@@ -320,7 +320,7 @@ def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, per
                     out_state[ob, i, jo] = si[i]
                 for i in range(5):
                     out_state[ob, N_MECH + i, jo] = di[5 + i] * omi
-            else:
+            elif mesh_out:
                 # only delta and its rate: the same arithmetic as mech_deriv's
                 if dense or c[24] != 0.0:  # transmission error inside the step: quadratic
                     ei = _quadratic(e0, e1, e2, u)
@@ -334,8 +334,9 @@ def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, per
                 force = ki * delta + c[36] * math.sqrt(ki) * ddelta
                 if c[29] > 0.5 and (force < 0.0 or delta <= 0.0):
                     force = 0.0
-            out_sig[ob, 0, jo] = delta
-            out_sig[ob, 1, jo] = force
+            if store_state or mesh_out:
+                out_sig[ob, 0, jo] = delta
+                out_sig[ob, 1, jo] = force
             out_sig[ob, 2, jo] = y_sensor
             out_sig[ob, 3, jo] = cyc * theta_m + X[2 * j] + u * h  # pinion shaft angle
         for i in range(n_state):
@@ -347,11 +348,13 @@ def _integrate_sample(b, ob, state0, n0, hs, continuous, n_steps, k_healthy, per
 @nb.njit(cache=True, error_model="numpy")
 def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start, row_of_cycle, dk,
         params, orders, amplitudes, phases, n_sp, n_ld, n_te, chain, nm, n_pre, t_out, out_sig,
-        out_state, store_state, first):
+        out_state, store_state, mesh_out, first):
     """Integrate samples first to first + len(out_sig) of the batch; fill out_sig
     (samples, 4, n_out) with delta, force, housing acceleration and angle, and out_state
     (samples, 15, n_out) where ``store_state`` (channel-major: each channel's samples
-    contiguous), at the instants t_out[n_pre:] (uniform). The instants t_out[:n_pre] before
+    contiguous), at the instants t_out[n_pre:] (uniform). Without ``mesh_out`` (and without
+    ``store_state``) delta and the force are not computed there and their channels are left
+    as they were. The instants t_out[:n_pre] before
     them run the sensor chain only (its start-up: it is set to static equilibrium at t_out[0],
     near t = 0).
 
@@ -408,32 +411,35 @@ def run(state0, n0, nodes, hs, continuous, n_steps, k_healthy, period, row_start
     for b in range(first, min(first + out_sig.shape[0], B)):
         _integrate_sample(b, b - first, state0, n0, hs, continuous, n_steps, k_healthy, period, row_start,
                           row_of_cycle, dk, params, orders, amplitudes, phases, n_sp, n_ld, n_te,
-                          chain, nm, n_pre, t_out, out_sig, out_state, store_state, X, theta_m,
-                          dense, s, t, sn, k1, k2, k3, k4, dn, si, di, c, ch, xi, ORD, AMP, BS,
+                          chain, nm, n_pre, t_out, out_sig, out_state, store_state, mesh_out,
+                          X, theta_m, dense, s, t, sn, k1, k2, k3, k4, dn, si, di, c, ch, xi, ORD, AMP, BS,
                           BC, TS, TC)
     return out_sig
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"reassoc"}, _nrt=False)
-def decimate(x, h, factor, first, filtered, out):
+def decimate(x, h, factor, first, filtered, dest, out):
     """FIR-filter the channels where ``filtered`` of x (B, C, n) and keep every factor-th
-    sample.
+    sample, into channel dest[c] of out (channels with dest[c] < 0 are not computed).
 
-    out[b, c, m] = sum_k h[k] x[b, c, (first + m) factor + k - len(h) // 2] (zero outside the
-    signal), for m < out.shape[2]: only the samples kept are computed, each a contiguous dot
-    product (summed in vector lanes: ``reassoc``, a change of the last bits only). The other
-    channels are sampled, out[b, c, m] = x[b, c, (first + m) factor].
+    out[b, dest[c], m] = sum_k h[k] x[b, c, (first + m) factor + k - len(h) // 2] (zero
+    outside the signal), for m < out.shape[2]: only the samples kept are computed, each a
+    contiguous dot product (summed in vector lanes: ``reassoc``, a change of the last bits
+    only). The other channels are sampled, out[b, dest[c], m] = x[b, c, (first + m) factor].
     """
     B, C, n = x.shape
     half = h.size // 2
     for b in range(B):
         for c in range(C):
-            xc = x[b, c]
-            if not filtered[c]:
-                for m in range(out.shape[2]):
-                    out[b, c, m] = xc[(first + m) * factor]
+            if dest[c] < 0:
                 continue
-            for m in range(out.shape[2]):
+            xc = x[b, c]
+            oc = out[b, dest[c]]
+            if not filtered[c]:
+                for m in range(oc.size):
+                    oc[m] = xc[(first + m) * factor]
+                continue
+            for m in range(oc.size):
                 centre = (first + m) * factor
                 acc = 0.0
                 if centre >= half and centre + half < n:
@@ -445,4 +451,4 @@ def decimate(x, h, factor, first, filtered, out):
                 else:
                     for k in range(max(0, half - centre), min(h.size, n + half - centre)):
                         acc += h[k] * xc[centre + k - half]
-                out[b, c, m] = acc
+                oc[m] = acc

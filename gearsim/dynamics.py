@@ -1070,18 +1070,40 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
                 transient=transient, steps_per_mesh=n_m)
 
 
+SIGNALS = ("dte", "mesh_force", "housing_acceleration", "pinion_angle")
+"""The signals :func:`simulate_batch` returns, in the order of the kernel's output channels."""
+
+
+def _check_outputs(outputs):
+    if outputs is None:
+        return SIGNALS
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    outputs = tuple(outputs)
+    unknown = [o for o in outputs if o not in SIGNALS]
+    if unknown or not outputs or len(set(outputs)) != len(outputs):
+        raise ParameterError(f"outputs must be distinct names among {', '.join(SIGNALS)}; "
+                             f"got {list(outputs)}")
+    return tuple(o for o in SIGNALS if o in outputs)
+
+
+@functools.lru_cache(maxsize=8)
 def _decimation_filter(factor: int) -> np.ndarray:
     """Linear-phase low-pass FIR for decimation by ``factor``: the design of
     ``scipy.signal.resample_poly`` (cut-off at the new Nyquist frequency, 20 factor + 1 taps,
-    Kaiser window beta = 5, unit gain at DC)."""
+    Kaiser window beta = 5, unit gain at DC). Cached (read-only): one design per factor, not
+    one per chunk of a batch."""
     half = 10 * factor
     m = np.arange(2 * half + 1) - half
     h = np.sinc(m / factor) / factor * np.kaiser(2 * half + 1, 5.0)
     h[(m % factor == 0) & (m != 0)] = 0.0  # sinc's zeros (np.sinc leaves ~1e-17 there)
-    return h / h.sum()
+    h = h / h.sum()
+    h.flags.writeable = False
+    return h
 
 
-def _decimate(x, factor: int, first: int, count: int, sampled=(), out=None) -> np.ndarray:
+def _decimate(x, factor: int, first: int, count: int, sampled=(), out=None,
+              channels=None) -> np.ndarray:
     """Samples ``first`` to ``first + count`` of ``x`` (batch, channels, n) decimated along
     the last axis.
 
@@ -1090,17 +1112,22 @@ def _decimate(x, factor: int, first: int, count: int, sampled=(), out=None) -> n
     module (which spares each dataset worker the import of scipy.signal, about 2 s, and is
     several times as fast as the same filter through numpy). The channels in ``sampled`` are
     not filtered but read at the output instants (the shaft angle: an encoder reads the angle at
-    the sampling instant). ``out`` (batch, channels, count), if given, receives the result.
+    the sampling instant). ``channels`` (indices of x, default all) are the ones computed, into
+    consecutive channels of the result; ``out`` (batch, len(channels), count), if given,
+    receives it.
     """
     if (first + count - 1) * factor >= x.shape[2]:
         raise ValueError("decimation range beyond the signal")
     from ._dynamics_kernel import decimate
     x = np.ascontiguousarray(x, dtype=float)
+    channels = list(range(x.shape[1])) if channels is None else list(channels)
     if out is None:
-        out = np.empty((x.shape[0], x.shape[1], count))
+        out = np.empty((x.shape[0], len(channels), count))
     filtered = np.ones(x.shape[1], dtype=np.bool_)
     filtered[list(sampled)] = False
-    decimate(x, _decimation_filter(factor), factor, first, filtered, out)
+    dest = np.full(x.shape[1], -1, dtype=np.int64)
+    dest[channels] = np.arange(len(channels))
+    decimate(x, _decimation_filter(factor), factor, first, filtered, dest, out)
     return out
 
 
@@ -1113,7 +1140,8 @@ KERNEL_CHUNK_BYTES = 4 << 20
 def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: float = 1.0,
                    sample_rate: float = 20_000.0, transient: float = 0.05,
                    substeps: int = 1, body: str = "improved", store_state: bool = False,
-                   oversample: int = 4, grid_speed_range: tuple | None = None):
+                   oversample: int = 4, grid_speed_range: tuple | None = None,
+                   outputs: Sequence[str] | None = None):
     """Simulate many configurations of one gear pair at once.
 
     Parameters
@@ -1147,16 +1175,24 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
         Gear-body model of the stiffness.
     store_state : bool
         Also return displacements, velocities, accelerations and bearing forces.
+    outputs : sequence of str, optional
+        The signals wanted, among ``SIGNALS`` (default all four). The others are neither
+        computed at the internal rate nor decimated, and are not in the result: the dataset
+        generator asks for the channels it stores (without the mesh force and the DTE, 9 % less
+        time on ``seed_dynamics`` batches).
 
     Returns
     -------
-    dict of arrays with a leading batch axis: ``time`` (n,), ``dte``, ``mesh_force``,
-    ``housing_acceleration``, ``pinion_angle`` (B, n), and with ``store_state`` ``state``
-    (B, n, 15). ``pinion_angle`` is the pinion shaft angle phi (rad, increasing, from the
+    dict of arrays with a leading batch axis: ``time`` (n,), the ``outputs`` among ``dte``,
+    ``mesh_force``, ``housing_acceleration``, ``pinion_angle`` (B, n), and with
+    ``store_state`` ``state`` (B, n, 15). ``pinion_angle`` is the pinion shaft angle phi (rad, increasing, from the
     initial angle at t = 0): what a shaft encoder reads, for order tracking and
     time-synchronous averaging (the vibratory rotation, micro-radians, is left out).
     """
     oversample = check_integer("oversample", oversample, minimum=1)
+    outputs = _check_outputs(outputs)
+    wanted = [SIGNALS.index(name) for name in outputs]
+    mesh_out = bool({"dte", "mesh_force"} & set(outputs))
     # the kernel samples at oversample x sample_rate (with the analogue anti-alias filter set for
     # the final rate); a linear-phase FIR then decimates, as a sigma-delta acquisition does. A
     # margin on both ends absorbs the filter's edge effects.
@@ -1173,7 +1209,7 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
     if oversample > 1:  # in chunks of the batch, each decimated while it is in the cache
         chunk = max(1, KERNEL_CHUNK_BYTES // (8 * n_out * (4 + store_state * n_state_out)))
         skip = int(round((transient - prep["transient"]) * sample_rate))
-        sig = np.empty((B, 4, n_final))
+        sig = np.empty((B, len(wanted), n_final))
         state = np.empty((B, n_state_out, n_final) if store_state else (1, 1, 1))
         buf_sig = np.zeros((min(chunk, B), 4, n_out))
         buf_state = np.zeros((min(chunk, B), n_state_out, n_out) if store_state else (1, 1, 1))
@@ -1188,15 +1224,15 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
             prep["period"], prep["row_start"], prep["row_of_cycle"], prep["dk"], prep["params"],
             *prep["terms"], prep["n_sp"], prep["n_ld"], prep["n_te"], prep["chain"],
             prep["n_modes"], prep["n_pre"], prep["t_all"], buf_sig[:m],
-            buf_state[:m] if store_state else buf_state, store_state, first)
+            buf_state[:m] if store_state else buf_state, store_state, mesh_out, first)
         if oversample > 1:
             _decimate(buf_sig[:m], oversample, skip, n_final, sampled=(3,),
-                      out=sig[first:first + m])
+                      out=sig[first:first + m], channels=wanted)
             if store_state:
                 _decimate(buf_state[:m], oversample, skip, n_final, out=state[first:first + m])
-    out = {"time": t_final, "dte": sig[:, 0],
-           "mesh_force": sig[:, 1], "housing_acceleration": sig[:, 2],
-           "pinion_angle": sig[:, 3],
+    if oversample == 1:
+        sig = sig[:, wanted]
+    out = {"time": t_final, **{name: sig[:, i] for i, name in enumerate(outputs)},
            "steps_per_mesh": prep["steps_per_mesh"], "n_steps": prep["n_steps"],
            "operating": prep["ops"], "parameters": prep["pars"]}
     if store_state:

@@ -239,6 +239,23 @@ def test_a_sample_does_not_depend_on_its_batch(pair):
     assert np.array_equal(a["dte"][1], b["dte"][0])
 
 
+@pytest.mark.parametrize("outputs", [["housing_acceleration", "pinion_angle"], ["dte"],
+                                     ["pinion_angle", "mesh_force"]])
+def test_signals_left_out_change_none_of_the_others(pair, outputs):
+    cfgs = [{"faults": [Crack("pinion", 3, depth=1e-3)]},
+            {"operating": Operating(speed_fluctuation=((1.0, 0.01, 0.0),))}]
+    full = simulate_batch(pair, cfgs, duration=0.03)
+    some = simulate_batch(pair, cfgs, duration=0.03, outputs=outputs)
+    assert {k for k in gearsim.dynamics.SIGNALS if k in some} == set(outputs)
+    for name in outputs:
+        assert np.array_equal(some[name], full[name]), name
+    # without decimation (oversample 1) too
+    full = simulate_batch(pair, cfgs, duration=0.01, oversample=1)
+    some = simulate_batch(pair, cfgs, duration=0.01, oversample=1, outputs=outputs)
+    for name in outputs:
+        assert np.array_equal(some[name], full[name]), name
+
+
 def test_speed_fluctuation_smears_the_spectrum(pair, healthy):
     op = Operating(speed_fluctuation=((1.0, 0.01, 0.0), (0.13, 0.02, 1.0)))
     r = gearsim.simulate(pair, operating=op, duration=1.2)
@@ -262,6 +279,11 @@ def test_speed_fluctuation_smears_the_spectrum(pair, healthy):
      "duration must be > 0"),
     (lambda: simulate_batch(gearsim.preset("seed_dynamics"), [{"fault": []}], duration=0.01),
      "unknown key"),
+    (lambda: simulate_batch(gearsim.preset("seed_dynamics"), [{}], duration=0.01,
+                            outputs=["housing_acceleration", "housing"]),
+     r"outputs must be distinct names among dte, mesh_force.*'housing'"),
+    (lambda: simulate_batch(gearsim.preset("seed_dynamics"), [{}], duration=0.01, outputs=[]),
+     "outputs must be"),
 ])
 def test_bad_input(make, words):
     with pytest.raises(ParameterError, match=words):
