@@ -16,6 +16,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 import numpy as np  # noqa: E402
 
 import gearsim  # noqa: E402
+from gearsim import dynamics  # noqa: E402
 from gearsim.dynamics import _fault_table, reference_simulation, simulate_batch  # noqa: E402
 
 
@@ -41,13 +42,28 @@ def main(batch=256, duration=0.5):
     # every timed run computes its fault tables: none is left from an earlier run (within a
     # batch, configurations with the same fault on another tooth share one, as in use)
     _fault_table.cache_clear()
+    prep_time = []  # the set-up's share, timed around gearsim.dynamics._prepare
+    prepare = dynamics._prepare
+
+    def timed_prepare(*args, **kwargs):
+        t = time.perf_counter()
+        out = prepare(*args, **kwargs)
+        prep_time.append(time.perf_counter() - t)
+        return out
+
+    dynamics._prepare = timed_prepare
     t0 = time.perf_counter()
     simulate_batch(pair, configs, duration=duration)
     wall = time.perf_counter() - t0
+    dynamics._prepare = prepare
     rate = batch * duration / wall
     print(f"batched kernel: {batch} configurations x {duration} s of seed_dynamics at 20 kHz "
           f"(internal 80 kHz, RK4 on the mechanical states) in {wall:.2f} s = {rate:.1f} simulated s per wall s per core"
           " (target >= 100)")
+
+    print(f"  of which set-up (the fault stiffness tables, grid, constants) {prep_time[0]:.2f} s "
+          f"({prep_time[0] / wall:.0%}); kernel and decimation alone: "
+          f"{batch * duration / (wall - prep_time[0]):.1f} simulated s per wall s per core")
 
     healthy = [{"operating": c["operating"]} for c in configs]
     t0 = time.perf_counter()
@@ -71,6 +87,13 @@ def main(batch=256, duration=0.5):
     rate_r = batch * duration / (time.perf_counter() - t0)
     print(f"same batch, rig-like (speed and load fluctuation, 5 shaft-order transmission-error "
           f"terms): {rate_r:.1f} simulated s per wall s per core")
+    # what the dataset generator asks for: the housing signal and the encoder angle only
+    _fault_table.cache_clear()
+    t0 = time.perf_counter()
+    simulate_batch(pair, rig, duration=duration, outputs=("housing_acceleration", "pinion_angle"))
+    rate_d = batch * duration / (time.perf_counter() - t0)
+    print(f"same rig-like batch, only the channels a dataset stores (housing acceleration, "
+          f"pinion angle; outputs=...): {rate_d:.1f} simulated s per wall s per core")
 
     # accuracy on one faulty configuration, the same model, at the kernel's internal rate with
     # the default acquisition's anti-alias filter (8 kHz = 0.1 x 80 kHz); solve_ivp integrates
@@ -112,6 +135,8 @@ def main(batch=256, duration=0.5):
     print(json.dumps({"sim_seconds_per_second_per_core": round(rate, 2),
                       "healthy_sim_seconds_per_second_per_core": round(rate_h, 2),
                       "rig_like_sim_seconds_per_second_per_core": round(rate_r, 2),
+                      "rig_like_dataset_channels_sim_seconds_per_second_per_core": round(rate_d, 2),
+                      "setup_seconds": round(prep_time[0], 3), "wall_seconds": round(wall, 3),
                       "solve_ivp_sim_seconds_per_second": round(ivp_rate, 5),
                       "ratio": round(ratio, 1), "error": error, "solve_ivp_error": ivp_error,
                       "housing_error_vs_ode": housing_ode_error,
