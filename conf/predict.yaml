@@ -1,9 +1,10 @@
-# python -m train.predict checkpoint=PATH input=FILE sample_rate=HZ rpm=RPM
+# python -m train.predict checkpoint=PATH input=FILE sample_rate=HZ rpm=RPM [out=FILE.csv]
 checkpoint: ???
 input: ???
 sample_rate: ???
 rpm: null
 variable: null          # MATLAB variable name (default: the largest numeric array)
+out: null               # a CSV file for every window's predictions and probabilities
 hydra:
   run:
     dir: outputs/predict/${now:%Y-%m-%d_%H-%M-%S}

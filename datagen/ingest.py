@@ -3,7 +3,10 @@
 Turns recordings from a real rig plus their labels into the dataset schema (docs/dataset.md), so
 they are evaluated like generated data (``python -m train.evaluate``). ``LABELS.csv`` has a header
 and the columns ``file, fault_type, severity, location`` and optionally ``split`` (default test)
-and ``rpm``; ``file`` is relative to the labels file. Each recording becomes one instance.
+and ``rpm``; ``file`` is relative to the labels file. Each recording becomes one instance. A
+healthy recording has severity 0 and location none, a faulty one neither. An existing ``--out``
+is replaced only with ``--overwrite``; the file is written under a temporary name and renamed,
+so an error or an interruption (SIGINT, SIGTERM) leaves nothing under the final name.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -18,6 +22,7 @@ import numpy as np
 
 import gearsim
 from gearsim import ParameterError
+from gearsim._validation import check_integer, check_positive
 
 from .config import FAULT_TYPES, LOCATIONS, SPLITS
 from .recordings import cut_windows, read_recording
@@ -27,25 +32,62 @@ __all__ = ["ingest", "main"]
 
 
 def _label(row, key, names, line):
-    value = row.get(key, "").strip()
+    value = (row.get(key) or "").strip()
     if value not in names:
         raise ParameterError(f"labels line {line}: {key} must be one of {', '.join(names)}, "
                              f"got {value!r}")
     return names.index(value)
 
 
-def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None = None,
-           channel_name: str = "housing_acceleration") -> dict:
-    """Write the dataset; return counts. Nothing is left under ``out`` on error."""
-    import h5py
-
-    labels = Path(labels)
-    rows = list(csv.DictReader(labels.open()))
+def _read_labels(labels: Path) -> list:
+    """The rows of the labels file as dicts (a BOM and spaces after the commas are allowed)."""
+    if not labels.is_file():
+        raise ParameterError(f"--labels {labels}: no such file")
+    try:
+        with open(labels, newline="", encoding="utf-8-sig") as fh:
+            reader = csv.DictReader(fh, skipinitialspace=True)
+            reader.fieldnames = [h.strip() for h in (reader.fieldnames or [])]
+            rows = list(reader)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ParameterError(f"--labels {labels}: not a CSV text file ({exc})") from None
     if not rows:
         raise ParameterError(f"{labels}: no recordings listed")
     for col in ("file", "fault_type", "severity", "location"):
-        if col not in rows[0]:
+        if col not in reader.fieldnames:
             raise ParameterError(f"{labels}: missing column {col!r}")
+    for i, row in enumerate(rows):
+        if None in row or any(row.get(c) is None for c in ("file", "fault_type", "severity",
+                                                            "location")):
+            raise ParameterError(f"labels line {i + 2}: not the {len(reader.fieldnames)} "
+                                 f"fields of the header ({', '.join(reader.fieldnames)})")
+    return rows
+
+
+def _check_output(out: Path, overwrite: bool) -> None:
+    if out.is_dir():
+        raise ParameterError(f"--out {out} is a directory; give a file name")
+    if not out.parent.is_dir():
+        raise ParameterError(f"--out {out}: no such directory {out.parent}")
+    if out.exists() and not overwrite:
+        raise ParameterError(f"--out {out} exists; pass --overwrite to replace it")
+
+
+def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None = None,
+           channel_name: str = "housing_acceleration", overwrite: bool = False) -> dict:
+    """Write the dataset; return counts. Nothing is left under ``out`` on error.
+
+    ``sample_rate`` (Hz) is the recordings' (a WAV file's own rate must agree); ``window`` and
+    ``hop`` (samples) cut each recording into windows; ``overwrite`` allows replacing ``out``.
+    """
+    import h5py
+
+    sample_rate = check_positive("sample_rate", sample_rate)
+    window = check_integer("window", window, minimum=1)
+    hop = None if hop is None else check_integer("hop", hop, minimum=1)
+    out = Path(out)
+    _check_output(out, overwrite)
+    labels = Path(labels)
+    rows = _read_labels(labels)
     sig, lab, speeds = [], {k: [] for k in ("fault_type", "severity", "location", "split",
                                             "instance_id")}, []
     n_channels = None
@@ -67,11 +109,25 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
                  "location": _label(row, "location", LOCATIONS, line),
                  "split": _label({**row, "split": row.get("split") or "test"}, "split",
                                  SPLITS, line)}
+        healthy = codes["fault_type"] == FAULT_TYPES.index("healthy")
+        if healthy != (codes["severity"] == 0) or healthy != (codes["location"] ==
+                                                              LOCATIONS.index("none")):
+            raise ParameterError(
+                f"labels line {line}: fault_type {row['fault_type'].strip()}, severity "
+                f"{row['severity'].strip()} and location {row['location'].strip()} contradict "
+                "each other (healthy has severity 0 and location none, a fault neither)")
         for k, v in codes.items():
             lab[k].append(np.full(w.shape[0], v, dtype=np.int8))
         lab["instance_id"].append(np.full(w.shape[0], i, dtype=np.int64))
-        speeds.append(float(row["rpm"]) if row.get("rpm") else np.nan)
-    out = Path(out)
+        rpm = (row.get("rpm") or "").strip()
+        if rpm:
+            try:
+                rpm = float(rpm)
+            except ValueError:
+                raise ParameterError(f"labels line {line}: rpm must be a number, got "
+                                     f"{rpm!r}") from None
+            rpm = check_positive(f"labels line {line}: rpm", rpm)
+        speeds.append(rpm if rpm else np.nan)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
     try:
         with h5py.File(tmp, "w") as f:
@@ -105,14 +161,23 @@ def main(argv=None) -> int:
     p.add_argument("--sample-rate", type=float, required=True)
     p.add_argument("--window", type=int, default=4096)
     p.add_argument("--hop", type=int, default=None)
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     a = p.parse_args(argv)
+    # SIGTERM as an exception, so the temporary file is removed as on any other error
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        r = ingest(a.out, a.labels, a.sample_rate, a.window, a.hop)
+        r = ingest(a.out, a.labels, a.sample_rate, a.window, a.hop, overwrite=a.overwrite)
     except ParameterError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(f"wrote {a.out}: {r['windows']} windows from {r['recordings']} recordings")
     return 0
+
+
+def _terminate(signum, frame):
+    raise SystemExit(128 + signum)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,9 @@ def read_recording(path, variable: str | None = None) -> tuple[np.ndarray, float
     """Return ``(signal (channels, n) float64, sample rate from the file or None)``.
 
     CSV: one column per channel (a header line is skipped). NPY: (n,) or (channels, n). WAV: the
-    file's rate. MAT: ``variable`` or the largest numeric array.
+    file's rate. MAT (also MATLAB's -v7.3 HDF5 format): ``variable`` or the largest numeric
+    array. Anything unreadable, non-numeric, empty or not finite is a ParameterError naming the
+    file.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -27,47 +29,83 @@ def read_recording(path, variable: str | None = None) -> tuple[np.ndarray, float
     if not path.exists():
         raise ParameterError(f"input {path}: no such file")
     rate = None
+    import warnings
     try:
-        if suffix == ".csv":
-            try:
-                x = np.loadtxt(path, delimiter=",", ndmin=2)
-            except ValueError:
-                x = np.loadtxt(path, delimiter=",", ndmin=2, skiprows=1)
-            x = x.T
-        elif suffix == ".npy":
-            x = np.load(path, allow_pickle=False)
-        elif suffix == ".wav":
-            from scipy.io import wavfile
-            rate, x = wavfile.read(path)
-            x = x.T.astype(np.float64)
-        else:
-            from scipy.io import loadmat
-            data = {k: v for k, v in loadmat(path).items() if not k.startswith("__")}
-            if variable is not None:
-                if variable not in data:
-                    raise ParameterError(f"input {path}: no variable {variable!r}; has "
-                                         f"{sorted(data)}")
-                x = data[variable]
-            else:
-                arrays = [v for v in data.values() if isinstance(v, np.ndarray)
-                          and np.issubdtype(v.dtype, np.number)]
-                if not arrays:
-                    raise ParameterError(f"input {path}: no numeric array")
-                x = max(arrays, key=lambda a: a.size)
-            x = np.squeeze(x)
-            if x.ndim == 2 and x.shape[0] > x.shape[1]:
-                x = x.T
-    except (OSError, ValueError) as exc:
-        raise ParameterError(f"input {path}: cannot read ({exc})") from None
-    x = np.atleast_2d(np.asarray(x, dtype=np.float64))
-    if x.ndim != 2 or not np.all(np.isfinite(x)):
-        raise ParameterError(f"input {path}: expected finite (channels, samples) data")
+        with warnings.catch_warnings():
+            # a truncated WAV or a complex array is refused, not read with a warning
+            warnings.simplefilter("error")
+            x, rate = _read(path, suffix, variable)
+            if not (np.issubdtype(x.dtype, np.integer) or np.issubdtype(x.dtype, np.floating)):
+                raise ParameterError(f"input {path}: expected real numbers, found data of type "
+                                     f"{x.dtype}")
+            x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+    except ParameterError:
+        raise
+    except Exception as exc:  # any reader's own failure: a truncated, foreign or v7.3 file
+        raise ParameterError(f"input {path}: cannot read ({type(exc).__name__}: {exc})") from None
+    if x.ndim != 2 or x.size == 0:
+        raise ParameterError(f"input {path}: expected (channels, samples) data, got shape "
+                             f"{x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ParameterError(f"input {path}: expected finite (channels, samples) data (NaN or "
+                             "infinite values found)")
     return x, (float(rate) if rate is not None else None)
+
+
+def _read(path: Path, suffix: str, variable: str | None):
+    """The raw array of a file and its sample rate (WAV only), by format."""
+    rate = None
+    if suffix == ".csv":
+        try:
+            x = np.loadtxt(path, delimiter=",", ndmin=2)
+        except ValueError:
+            x = np.loadtxt(path, delimiter=",", ndmin=2, skiprows=1)
+        x = x.T
+    elif suffix == ".npy":
+        x = np.load(path, allow_pickle=False)
+    elif suffix == ".wav":
+        from scipy.io import wavfile
+        rate, x = wavfile.read(path)
+        x = x.T
+    else:
+        from scipy.io import loadmat
+        try:
+            data = {k: v for k, v in loadmat(path).items() if not k.startswith("__")}
+        except NotImplementedError:  # MATLAB -v7.3: an HDF5 file
+            data = _read_mat_v73(path)
+        if variable is not None:
+            if variable not in data:
+                raise ParameterError(f"input {path}: no variable {variable!r}; has "
+                                     f"{sorted(data)}")
+            x = data[variable]
+        else:
+            arrays = [v for v in data.values() if isinstance(v, np.ndarray)
+                      and np.issubdtype(v.dtype, np.number)]
+            if not arrays:
+                raise ParameterError(f"input {path}: no numeric array")
+            x = max(arrays, key=lambda a: a.size)
+        x = np.squeeze(np.asarray(x))
+        if x.ndim == 2 and x.shape[0] > x.shape[1]:
+            x = x.T
+    return np.asarray(x), rate
+
+
+def _read_mat_v73(path: Path) -> dict:
+    """The numeric top-level variables of a MATLAB -v7.3 file (HDF5; stored column-major, so
+    each array is transposed back to MATLAB's shape)."""
+    import h5py
+    with h5py.File(path, "r") as f:
+        return {k: np.asarray(v[()]).T for k, v in f.items()
+                if isinstance(v, h5py.Dataset) and not k.startswith("#")
+                and np.issubdtype(v.dtype, np.number)}
 
 
 def cut_windows(x: np.ndarray, window: int, hop: int | None = None) -> np.ndarray:
     """Cut (channels, n) into (windows, channels, window) with hop ``hop`` (default: window)."""
     hop = window if hop is None else hop
+    for name, value in (("window", window), ("hop", hop)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ParameterError(f"{name} must be an integer >= 1 (samples), got {value!r}")
     n = x.shape[1]
     if n < window:
         raise ParameterError(f"recording of {n} samples is shorter than one window of "

@@ -80,6 +80,18 @@ def check_dataset(path) -> dict:
             raise DatasetError(f"{path}: /signals cannot be read ({exc})") from None
         if "instances" not in f or "instance_id" not in f["instances"]:
             raise DatasetError(f"{path}: missing /instances/instance_id")
+        for name, classes in CLASS_NAMES.items():  # codes inside the schema's classes
+            d = f[f"labels/{name}"]
+            stored = d.attrs.get("class_names")
+            if stored is not None and [c.decode() if isinstance(c, bytes) else str(c)
+                                       for c in stored] != list(classes):
+                raise DatasetError(f"{path}: /labels/{name} has the classes {list(stored)}, "
+                                   f"the schema {list(classes)}")
+            codes = d[()]
+            if codes.size and (codes.min() < 0 or codes.max() >= len(classes)):
+                raise DatasetError(f"{path}: /labels/{name} holds codes {int(codes.min())} to "
+                                   f"{int(codes.max())}; the schema's are 0 to "
+                                   f"{len(classes) - 1} ({', '.join(classes)})")
         return {"windows": n, "channels": names, "samples": sig.shape[2],
                 "sample_rate": float(f.attrs["sample_rate"]),
                 "instances": int(f["instances/instance_id"].shape[0])}

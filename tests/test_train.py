@@ -109,8 +109,13 @@ def _recording(tmp_path, dataset, fmt):
     import h5py
     with h5py.File(dataset) as f:
         x = f["signals"][:3, 0].reshape(-1).astype(np.float64)  # 3 windows back to back
-    path = tmp_path / f"rec.{fmt}"
-    if fmt == "csv":
+    path = tmp_path / (f"rec.{fmt}" if fmt != "mat73" else "rec73.mat")
+    if fmt == "mat73":  # MATLAB -v7.3: HDF5 after a 512-byte header, arrays stored transposed
+        with h5py.File(path, "w", userblock_size=512) as f:
+            f["acc"] = x[None, :].T
+        with open(path, "r+b") as fh:
+            fh.write(b"MATLAB 7.3 MAT-file, HDF5 schema 1.00 .".ljust(124) + b"\x00\x02IM")
+    elif fmt == "csv":
         np.savetxt(path, x[:, None], delimiter=",", header="acc", comments="")
     elif fmt == "npy":
         np.save(path, x)
@@ -123,7 +128,7 @@ def _recording(tmp_path, dataset, fmt):
     return path
 
 
-@pytest.mark.parametrize("fmt", ["csv", "npy", "wav", "mat"])
+@pytest.mark.parametrize("fmt", ["csv", "npy", "wav", "mat", "mat73"])
 def test_predict_a_recording(trained, dataset, tmp_path, fmt):
     from train.predict import predict_recording
     r = predict_recording(trained, _recording(tmp_path, dataset, fmt), 20000.0, rpm=1000.0)
@@ -790,3 +795,145 @@ def test_snr_augmentation_adds_noise_at_the_drawn_level(dataset, tmp_path):
         assert np.allclose(ratios, 10 ** (-snr / 10), rtol=0.1)
     with pytest.raises(ParameterError, match="snr_db"):
         run(train_cfg(dataset, tmp_path / "bad", "data.augment.snr_db=[20,10]"))
+
+
+def test_predict_refuses_what_it_cannot_classify(trained, dataset, tmp_path):
+    from train.predict import predict_recording
+    good = _recording(tmp_path, dataset, "npy")
+    n = np.load(good).size
+    cases = {  # file content -> words of the error
+        "text.npy": (np.array(["a"] * n), "expected real numbers"),
+        "complex.npy": (np.ones(n) * (1 + 1j), "expected real numbers"),
+        "empty.npy": (np.zeros(0), "expected \\(channels, samples\\) data"),
+        "flat.npy": (np.full(n, 0.25), "channel 0 is constant over window 0"),
+        "huge.npy": (np.load(good) * 1e300, "overflow the model's float32 input"),
+    }
+    for name, (x, words) in cases.items():
+        np.save(tmp_path / name, x)
+        with pytest.raises(ParameterError, match=words):
+            predict_recording(trained, tmp_path / name, 20000.0)
+    (tmp_path / "empty.mat").write_bytes(b"")
+    with pytest.raises(ParameterError, match="empty.mat: cannot read"):
+        predict_recording(trained, tmp_path / "empty.mat", 20000.0)
+    with pytest.raises(ParameterError, match="sample_rate must be a real number, got 'abc'"):
+        predict_recording(trained, good, "abc")
+    with pytest.raises(ParameterError, match="rpm must be > 0"):
+        predict_recording(trained, good, 20000.0, rpm=-5.0)
+
+
+def test_predict_writes_every_window(trained, dataset, tmp_path):
+    import csv
+
+    from train.predict import predict_recording, write_predictions
+    r = predict_recording(trained, _recording(tmp_path, dataset, "npy"), 20000.0)
+    path = write_predictions(r, tmp_path / "p.csv")
+    rows = list(csv.DictReader(path.open()))
+    assert len(rows) == r["windows"] == 3
+    for i, row in enumerate(rows):
+        p = np.array([float(row[f"p_fault_type_{c}"]) for c in
+                      ("healthy", "crack", "spall", "crack_spall")])
+        assert p.sum() == pytest.approx(1.0, abs=1e-5)
+        assert row["predicted_fault_type"] == r["per_window"]["fault_type"][i]
+    with pytest.raises(ParameterError, match="no such directory"):
+        write_predictions(r, tmp_path / "nowhere" / "p.csv")
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_ingest_refuses_bad_labels_and_arguments(dataset, tmp_path):
+    from datagen.ingest import ingest
+    _recording(tmp_path, dataset, "npy")
+    header = "file,fault_type,severity,location,rpm\n"
+    bad = {"rec.npy,crack\n": "labels line 2: not the 5 fields",
+           "rec.npy,crack,2,pinion,fast\n": "labels line 2: rpm must be a number, got 'fast'",
+           "rec.npy,crack,2,pinion,-10\n": "rpm must be > 0",
+           "rec.npy,healthy,3,both,1000\n": "contradict each other",
+           "rec.npy,crack,0,none,1000\n": "contradict each other"}
+    for i, (line, words) in enumerate(bad.items()):
+        (tmp_path / f"l{i}.csv").write_text(header + line)
+        with pytest.raises(ParameterError, match=words):
+            ingest(tmp_path / f"o{i}.h5", tmp_path / f"l{i}.csv", 20000.0, window=1024)
+        assert not (tmp_path / f"o{i}.h5").exists()
+    # a BOM and spaces after the commas are read
+    (tmp_path / "ok.csv").write_text("\ufefffile, fault_type, severity, location\n"
+                                     "rec.npy, crack, 2, pinion\n", encoding="utf-8")
+    assert ingest(tmp_path / "ok.h5", tmp_path / "ok.csv", 20000.0, window=1024)["windows"] == 3
+    with pytest.raises(ParameterError, match="exists; pass --overwrite"):
+        ingest(tmp_path / "ok.h5", tmp_path / "ok.csv", 20000.0, window=1024)
+    assert ingest(tmp_path / "ok.h5", tmp_path / "ok.csv", 20000.0, window=512,
+                  overwrite=True)["windows"] == 6
+    for kwargs, words in (({"window": 0}, "window must be an integer >= 1"),
+                          ({"hop": -5}, "hop must be an integer >= 1"),
+                          ({"sample_rate": 0.0}, "sample_rate must be > 0")):
+        args = {"sample_rate": 20000.0, "window": 1024, **kwargs}
+        with pytest.raises(ParameterError, match=words):
+            ingest(tmp_path / "x.h5", tmp_path / "ok.csv", **args)
+    with pytest.raises(ParameterError, match="no such directory"):
+        ingest(tmp_path / "nodir" / "x.h5", tmp_path / "ok.csv", 20000.0, window=1024)
+    with pytest.raises(ParameterError, match="no such file"):
+        ingest(tmp_path / "x.h5", tmp_path / "missing.csv", 20000.0, window=1024)
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_ingest_terminated_leaves_nothing(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    np.save(tmp_path / "big.npy", np.random.default_rng(0).standard_normal((1, 6_000_000)))
+    (tmp_path / "labels.csv").write_text("file,fault_type,severity,location\n"
+                                         "big.npy,healthy,0,none\n")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "datagen.ingest", "--out", str(tmp_path / "o.h5"), "--labels",
+         str(tmp_path / "labels.csv"), "--sample-rate", "20000", "--window", "1024"],
+        cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while not list(tmp_path.glob(".o.h5.tmp*")) and proc.poll() is None:
+        assert time.monotonic() < deadline
+        time.sleep(0.005)
+    if proc.poll() is not None:
+        pytest.skip("the ingest finished before it could be interrupted")
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["big.npy", "labels.csv"]
+
+
+def test_evaluate_refuses_a_dataset_or_checkpoint_that_does_not_fit(trained, dataset, tmp_path):
+    import shutil
+
+    import h5py
+    from datagen.schema import DatasetError
+    other = tmp_path / "rate.h5"
+    shutil.copy(dataset, other)
+    with h5py.File(other, "r+") as f:
+        f.attrs["sample_rate"] = 40000.0
+    with pytest.raises(DatasetError, match="sampled at 40000 Hz, the checkpoint"):
+        evaluate(trained, other, "test")
+    codes = tmp_path / "codes.h5"
+    shutil.copy(dataset, codes)
+    with h5py.File(codes, "r+") as f:
+        f["labels/fault_type"][0] = 9
+    with pytest.raises(DatasetError, match="/labels/fault_type holds codes 0 to 9; the schema's "
+                                           "are 0 to 3"):
+        evaluate(trained, codes, "test")
+    ck = torch.load(trained, weights_only=True)
+    del ck["mean"]
+    torch.save(ck, tmp_path / "nomean.pt")
+    with pytest.raises(ParameterError, match="incomplete: no mean"):
+        evaluate(tmp_path / "nomean.pt", dataset, "test")
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(ParameterError, match="out_dir=.*afile is a file"):
+        evaluate(trained, dataset, "test", out_dir=tmp_path / "afile")
+
+
+@pytest.mark.parametrize("override, words", [
+    ("trainer.max_epochs=three", "trainer.max_epochs must be an integer, got 'three'"),
+    ("trainer.max_epochs=-1", "trainer.max_epochs must be an integer >= 1"),
+    ("optim.lr=abc", "optim.lr must be a real number"),
+    ("data.batch_size=0", "data.batch_size must be an integer >= 1"),
+    ("trainer.device=gpu", "trainer.device must be auto, cpu, cuda or cuda:N, got 'gpu'"),
+])
+def test_training_config_values_are_checked(dataset, tmp_path, override, words):
+    with pytest.raises(ParameterError, match=words):
+        run(train_cfg(dataset, tmp_path / "v", override))
+    assert not (tmp_path / "v").exists()

@@ -33,6 +33,8 @@ def split_indices(path, split: str) -> np.ndarray:
     with h5py.File(path, "r") as f:
         s = f["labels/split"][()]
     if split == "all":
+        if s.size == 0:
+            raise DatasetError(f"{path}: the dataset holds no windows")
         return np.arange(s.size)
     names = CLASS_NAMES["split"]
     if split not in names:
@@ -53,7 +55,11 @@ def channel_statistics(path, indices) -> tuple[np.ndarray, np.ndarray]:
         total2 = np.zeros(sig.shape[1])
         n = 0
         for i in np.sort(indices):
-            x = sig[int(i)].astype(np.float64)
+            try:
+                x = sig[int(i)].astype(np.float64)
+            except (OSError, RuntimeError) as exc:  # a damaged chunk inside the file
+                raise DatasetError(f"{path}: window {int(i)} of /signals cannot be read "
+                                   f"({exc})") from None
             total += x.sum(axis=1)
             total2 += (x ** 2).sum(axis=1)
             n += x.shape[1]
@@ -197,7 +203,13 @@ class GearWindows(Dataset):
         return self._file["signals"]
 
     def __getitem__(self, i):
-        x = (self._signals()[int(self.indices[i])] - self.mean) / self.std
+        j = int(self.indices[i])
+        try:
+            x = self._signals()[j]
+        except (OSError, RuntimeError) as exc:  # a damaged chunk inside the file
+            raise DatasetError(f"{self.path}: window {j} of /signals cannot be read "
+                               f"({exc})") from None
+        x = (x - self.mean) / self.std
         if self.augment:
             rng = np.random.default_rng([self.seed, self.epoch, int(i)])
             free = ~self.fixed[:, None]

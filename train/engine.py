@@ -32,12 +32,46 @@ ANGLE_CHANNELS = ("pinion_angle",)
 __all__ = ["run", "evaluate", "load_checkpoint", "CHECKPOINT_FORMAT"]
 
 CHECKPOINT_FORMAT = "gearsim-checkpoint-1"
+CHECKPOINT_KEYS = ("config", "model_state", "classes", "in_channels", "window_samples",
+                   "sample_rate", "mean", "std", "class_names")
+"""What every checkpoint holds (besides its format and schema version)."""
 
 
 def _device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
+    try:
+        device = torch.device(name)
+    except (RuntimeError, TypeError):
+        raise ParameterError(f"trainer.device must be auto, cpu, cuda or cuda:N, got "
+                             f"{name!r}") from None
+    if device.type not in ("cpu", "cuda"):
+        raise ParameterError(f"trainer.device must be auto, cpu, cuda or cuda:N, got {name!r}")
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ParameterError(f"trainer.device={name}: no CUDA device is available here; use "
+                             "auto or cpu")
+    return device
+
+
+def _check_training_config(cfg) -> None:
+    """The numbers of the training config that nothing downstream would name when wrong."""
+    from gearsim._validation import check_integer, check_nonnegative, check_positive
+
+    for name, minimum in (("trainer.max_epochs", 1), ("trainer.patience", 1),
+                          ("data.batch_size", 1), ("data.num_workers", 0),
+                          ("trainer.noise_realisations", 1)):
+        value = OmegaConf.select(cfg, name)
+        if value is not None:
+            check_integer(name, value, minimum=minimum)
+    for name in ("optim.lr",):
+        value = OmegaConf.select(cfg, name)
+        if value is not None:
+            check_positive(name, value)
+    for name in ("optim.weight_decay", "data.augment.noise", "data.augment.gain",
+                 "data.augment.shift"):
+        value = OmegaConf.select(cfg, name)
+        if value is not None:
+            check_nonnegative(name, value)
 
 
 CLASS_COUNTS = {t: len(CLASS_NAMES[t]) for t in TASKS}
@@ -143,6 +177,9 @@ def load_checkpoint(path, map_location="cpu"):
     if ck.get("schema_version") != SCHEMA_VERSION:
         raise ParameterError(f"checkpoint {path} was trained on dataset schema "
                              f"{ck.get('schema_version')}, this code reads {SCHEMA_VERSION}")
+    missing = [k for k in CHECKPOINT_KEYS if k not in ck]
+    if missing:
+        raise ParameterError(f"checkpoint {path} is incomplete: no {', '.join(missing)}")
     cfg = OmegaConf.create(ck["config"])
     if (cfg.model.get("_target_") == "train.models.OrderTracked"
             and "interpolation" not in cfg.model):
@@ -171,12 +208,21 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
     idx = split_indices(path, split)
     summed, truth = None, None  # the members' probabilities summed: the mean's argmax
     sizes = []  # the fault-size estimates of the members that have the head
+    if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise ParameterError(f"out_dir={out_dir} is a file, not a directory")
     for c in paths:
         model, ck = load_checkpoint(c)
         if info["samples"] != ck["window_samples"] or len(info["channels"]) != ck["in_channels"]:
             raise DatasetError(f"{path}: windows of {info['samples']} samples x "
                                f"{len(info['channels'])} channels, the checkpoint {c} expects "
                                f"{ck['window_samples']} x {ck['in_channels']}")
+        if abs(info["sample_rate"] - ck["sample_rate"]) > 1e-9 * ck["sample_rate"]:
+            raise DatasetError(f"{path}: sampled at {info['sample_rate']:g} Hz, the checkpoint "
+                               f"{c} was trained at {ck['sample_rate']:g} Hz")
+        names = {t: list(ck["class_names"].get(t, ())) for t in TASKS}
+        if names != {t: list(CLASS_NAMES[t]) for t in TASKS}:
+            raise ParameterError(f"checkpoint {c} has the classes {names}, this code's dataset "
+                                 f"schema {dict((t, list(CLASS_NAMES[t])) for t in TASKS)}")
         ds = GearWindows(path, idx, ck["mean"], ck["std"])
         _, probs, truth = _predict(model, _loader(ds, batch_size, False, 0, 0),
                                    torch.device("cpu"))
@@ -568,6 +614,7 @@ def run(cfg) -> dict:
     Under torchrun (WORLD_SIZE > 1) this is distributed data parallel: see train/distributed.py
     for the semantics (global batch, sampler, synchronised batch norm, rank-0 outputs).
     """
+    _check_training_config(cfg)
     ctx = distributed.setup(_device(cfg.trainer.device))
     try:
         return _run(cfg, ctx)

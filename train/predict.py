@@ -1,12 +1,17 @@
 """``python -m train.predict checkpoint=PATH input=FILE sample_rate=HZ rpm=RPM [out=FILE.csv]``.
 
 A recording from a rig (CSV, NPY, WAV or MATLAB .mat) is cut into windows of the checkpoint's
-length; each window is classified and the probabilities are averaged over the recording.
+length; each window is classified and the probabilities are averaged over the recording. The
+command prints one line per window and, last, the aggregate as one JSON object; ``out`` also
+writes every window's predictions and probabilities to a CSV file (written whole or not at all).
 """
 
 from __future__ import annotations
 
+import csv
 import json
+import os
+from pathlib import Path
 
 import hydra
 import numpy as np
@@ -15,6 +20,7 @@ from omegaconf import DictConfig
 
 from datagen.recordings import cut_windows, read_recording
 from gearsim import ParameterError
+from gearsim._validation import check_positive
 from gearsim.cli import exit_on_parameter_error
 
 from .engine import fault_sizes_in_si, load_checkpoint
@@ -29,6 +35,8 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
     A checkpoint trained with ``trainer.loss_weights.fault_size`` also gives its fault-size
     estimates (``fault_size``: crack depth, spall length and depth in m, spall width as a share
     of the face width; the aggregate is their mean over the windows)."""
+    sample_rate = check_positive("sample_rate", sample_rate)
+    rpm = None if rpm is None else check_positive("rpm", rpm)
     model, ck = load_checkpoint(checkpoint)
     x, file_rate = read_recording(path, variable)
     if file_rate is not None and abs(file_rate - sample_rate) > 1e-9 * sample_rate:
@@ -45,12 +53,23 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
     if rpm is not None and not lo <= rpm <= hi:
         warning = f"rpm {rpm:g} lies outside the training speed range [{lo:g}, {hi:g}]"
     w = cut_windows(x, ck["window_samples"])
+    flat = np.argwhere(np.ptp(w, axis=2) == 0.0)
+    if flat.size:  # a dead or disconnected sensor: nothing to classify
+        window, channel = (int(v) for v in flat[0])
+        raise ParameterError(f"input {path}: channel {channel} is constant over window {window} "
+                             f"(samples {window * w.shape[2]} to {(window + 1) * w.shape[2]}; "
+                             "a dead or disconnected sensor?)")
     mean = np.asarray(ck["mean"])[None, :, None]
     std = np.asarray(ck["std"])[None, :, None]
+    with np.errstate(over="ignore"):
+        z = ((w - mean) / std).astype(np.float32)
+    if not np.all(np.isfinite(z)):
+        raise ParameterError(f"input {path}: values up to {np.abs(x).max():.3g} overflow the "
+                             "model's float32 input after normalisation (check the units)")
     with torch.no_grad():
-        out = model.eval()(torch.from_numpy(((w - mean) / std).astype(np.float32)))
+        out = model.eval()(torch.from_numpy(z))
     result = {"windows": int(w.shape[0]), "warning": warning, "per_window": {},
-              "aggregate": {}}
+              "aggregate": {}, "probabilities": {}}
     sizes = out.pop("fault_size", None)
     if sizes is not None:  # the fault-size head: fractions of the training scenario's largest
         names = list(ck["fault_size_scales"])
@@ -61,6 +80,7 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
         p = torch.softmax(logits, dim=1).numpy()
         names = ck["class_names"][task]
         result["per_window"][task] = [names[i] for i in p.argmax(1)]
+        result["probabilities"][task] = {n: p[:, i].astype(float) for i, n in enumerate(names)}
         mean_p = p.mean(axis=0)
         result["aggregate"][task] = {"prediction": names[int(mean_p.argmax())],
                                      "probabilities": {n: float(v) for n, v in
@@ -68,13 +88,49 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
     return result
 
 
+def write_predictions(result: dict, path) -> Path:
+    """Every window's predictions and class probabilities of :func:`predict_recording` as a
+    CSV file (one row per window; written under a temporary name and renamed)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ParameterError(f"out={path} is a directory; give a file name")
+    if not path.parent.is_dir():
+        raise ParameterError(f"out={path}: no such directory {path.parent}")
+    tasks = list(result["probabilities"])
+    header = ["window"] + [f"predicted_{t}" for t in tasks] + [
+        f"p_{t}_{n}" for t in tasks for n in result["probabilities"][t]]
+    sizes = result["per_window"].get("fault_size")
+    if sizes:
+        header += [f"estimated_{k}" for k in sizes[0]]
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "w", newline="") as fh:
+            out = csv.writer(fh)
+            out.writerow(header)
+            for i in range(result["windows"]):
+                row = [i] + [result["per_window"][t][i] for t in tasks] + [
+                    f"{v[i]:.6g}" for t in tasks for v in result["probabilities"][t].values()]
+                if sizes:
+                    row += [f"{v:.6g}" for v in sizes[i].values()]
+                out.writerow(row)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
 @hydra.main(config_path="../conf", config_name="predict", version_base="1.3")
 @exit_on_parameter_error
 def main(cfg: DictConfig) -> None:
     r = predict_recording(cfg.checkpoint, cfg.input, cfg.sample_rate, cfg.rpm, cfg.variable)
-    print(json.dumps(r["aggregate"]))
+    tasks = [t for t in r["per_window"] if t != "fault_size"]
+    for i in range(r["windows"]):
+        print(f"window {i}: " + ", ".join(f"{t} {r['per_window'][t][i]}" for t in tasks))
+    if cfg.get("out"):
+        print(f"per-window predictions written to {write_predictions(r, cfg.out)}")
     if r["warning"]:
         print(f"warning: {r['warning']}")
+    print(json.dumps(r["aggregate"]))
 
 
 if __name__ == "__main__":
