@@ -7,10 +7,13 @@ probabilities with errors naming the field and the limit.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional
 
 from gearsim import ParameterError
+from gearsim._validation import check_choice, check_integer, check_nonnegative, check_positive
+from gearsim.mesh import BODY_MODELS
 
 __all__ = ["PairConfig", "ScenarioConfig", "OperatingConfig", "DomainConfig", "DaskConfig",
            "DatagenConfig", "register", "validate", "FAULT_TYPES", "LOCATIONS", "SPLITS",
@@ -131,9 +134,15 @@ def register() -> None:
 
 
 def _range(name, r, low=None, high=None):
-    if r is None or len(r) != 2:
+    if r is None or isinstance(r, (str, bytes)) or len(r) != 2:
         raise ParameterError(f"{name} must be a [min, max] range, got {r!r}")
-    lo, hi = float(r[0]), float(r[1])
+    try:
+        lo, hi = float(r[0]), float(r[1])
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a [min, max] range of numbers, got "
+                             f"{list(r)!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ParameterError(f"{name} must be a finite [min, max] range, got [{lo}, {hi}]")
     if lo > hi:
         raise ParameterError(f"{name}: min {lo:g} must be <= max {hi:g}")
     if low is not None and lo < low:
@@ -150,10 +159,40 @@ def _probabilities(name, p, keys=None):
         if unknown:
             raise ParameterError(f"{name}: unknown key(s) {sorted(unknown)}; known: {list(keys)}")
     vals = [float(v) for v in items.values()]
+    if not all(math.isfinite(v) for v in vals):
+        raise ParameterError(f"{name}: probabilities must be finite, got {vals}")
     if any(v < 0 for v in vals):
         raise ParameterError(f"{name}: probabilities must be >= 0")
     if abs(sum(vals) - 1.0) > 1e-9:
         raise ParameterError(f"{name}: probabilities must sum to 1, got {sum(vals):.6g}")
+
+
+def _check_fault_ranges(cfg, pair) -> None:
+    """The largest crack and spall of every severity level on both members fit the tooth
+    (``gearsim.faulty_tooth.validate_fault``), so that no shard fails late on a draw."""
+    from gearsim import Crack, ParameterError as _PE, Spall
+    from gearsim.faulty_tooth import validate_fault
+
+    sc = cfg.scenario
+    for member_name in ("pinion", "gear"):
+        member = getattr(pair, member_name)
+        active = (pair.start_of_active_profile(member_name), member.addendum_radius)
+        for level in range(3):
+            # the depth limit depends on the crack angle: both ends of its range
+            cases = [("crack_depth", Crack(member_name, 0, depth=float(sc.crack_depth[level][1]),
+                                           angle=math.radians(float(a))))
+                     for a in sc.crack_angle_deg]
+            cases.append(("spall_length, spall_width_fraction, spall_depth", Spall(
+                member_name, 0, center=member.pitch_radius,
+                length=float(sc.spall_length[level][1]),
+                width=float(sc.spall_width_fraction[level][1]) * member.face_width,
+                depth=float(sc.spall_depth[level][1]))))
+            for name, fault in cases:
+                try:
+                    validate_fault(member, fault, member_name, active)
+                except _PE as exc:
+                    raise ParameterError(f"scenario.{name} (level {level + 1}, largest, on the "
+                                         f"{member_name}): {exc}") from None
 
 
 def validate(cfg) -> None:
@@ -180,17 +219,21 @@ def validate(cfg) -> None:
         raise ParameterError(f"windows_per_instance must be >= 1, got {cfg.windows_per_instance}")
     if cfg.window_samples < 64:
         raise ParameterError(f"window_samples must be >= 64, got {cfg.window_samples}")
-    if cfg.sample_rate <= 0:
-        raise ParameterError(f"sample_rate must be > 0, got {cfg.sample_rate}")
+    check_positive("sample_rate", cfg.sample_rate)
+    check_positive("record_duration", cfg.record_duration)
+    check_nonnegative("transient", cfg.transient)
+    check_integer("seed", cfg.seed, minimum=0)
+    check_choice("body", cfg.body, BODY_MODELS)
     record = int(round(cfg.record_duration * cfg.sample_rate))
     if cfg.window_samples > record:
         raise ParameterError(
             f"window_samples ({cfg.window_samples}) must not exceed the simulated record "
             f"record_duration x sample_rate = {record} samples")
     unknown = set(cfg.channels) - {"housing_acceleration", "dte", "mesh_force", "pinion_angle"}
-    if unknown or not cfg.channels:
+    if unknown or not cfg.channels or len(set(cfg.channels)) != len(cfg.channels):
         raise ParameterError(f"channels must be a non-empty subset of housing_acceleration, dte,"
-                             f" mesh_force, pinion_angle; got {list(cfg.channels)}")
+                             f" mesh_force, pinion_angle, each named once; got "
+                             f"{list(cfg.channels)}")
     fr = [float(x) for x in cfg.split_fractions]
     if len(fr) != 3 or any(x < 0 for x in fr) or abs(sum(fr) - 1) > 1e-9:
         raise ParameterError(f"split_fractions must be 3 non-negative fractions summing to 1, "
@@ -220,13 +263,16 @@ def validate(cfg) -> None:
             prev = hi
     _range("scenario.spall_width_fraction[2]", sc.spall_width_fraction[2], high=1.0)
     _range("scenario.crack_angle_deg", sc.crack_angle_deg, 0.0, 80.0)
-    _range("operating.speed_rpm", cfg.operating.speed_rpm, low=1e-6)
+    # a speed range the integration grid can cover: at 1 rpm one mesh cycle of seed_dynamics
+    # takes 2.3 s and holds millions of steps
+    speed_lo, speed_hi = _range("operating.speed_rpm", cfg.operating.speed_rpm, low=1.0)
     _range("operating.load_torque", cfg.operating.load_torque, low=1e-6)
     d = cfg.domain
     for name in ("housing_frequency_scale", "housing_damping", "gear_bearing_weight",
                  "speed_fluctuation", "speed_drift", "load_fluctuation", "runout_pinion",
                  "runout_gear", "pitch_error", "adc_headroom"):
         _range(f"domain.{name}", getattr(d, name), low=0.0)
+    _range("domain.adc_headroom", d.adc_headroom, low=1.0)  # full scale over the peak
     _range("domain.housing_damping", d.housing_damping, high=1.0)
     _range("domain.gear_bearing_weight", d.gear_bearing_weight, high=1.0)
     if d.snr_db is not None:
@@ -238,10 +284,20 @@ def validate(cfg) -> None:
     for key, r in dict(d.exclude).items():
         if key not in ("housing_frequency_scale", "snr_db", "runout_pinion", "speed_fluctuation"):
             raise ParameterError(f"domain.exclude: unknown key {key!r}")
-        _range(f"domain.exclude.{key}", r)
+        a, b = _range(f"domain.exclude.{key}", r)
+        lo, hi = (float(v) for v in getattr(d, key))
+        if hi > lo and a <= lo and b >= hi:
+            raise ParameterError(f"domain.exclude.{key} [{a:g}, {b:g}] covers the whole range "
+                                 f"domain.{key} [{lo:g}, {hi:g}]: nothing is left to draw")
     # the pair itself (bearings needed by the dynamic model)
     pair = build_pair(cfg)
     for m in (pair.pinion, pair.gear):
         if m.bearing_stiffness_x is None:
             raise ParameterError(f"pair.preset {cfg.pair.preset!r} has no bearing data for the "
                                  "dynamic model")
+    top = speed_hi * (1 + float(d.speed_fluctuation[1]) + float(d.speed_drift[1]))
+    mesh = pair.pinion.teeth * top / 60
+    if cfg.sample_rate <= 2 * mesh:
+        raise ParameterError(f"sample_rate {cfg.sample_rate:g} Hz must exceed twice the mesh "
+                             f"frequency ({mesh:g} Hz at the fastest speed, {top:g} rpm)")
+    _check_fault_ranges(cfg, pair)

@@ -397,7 +397,8 @@ def run(cfg) -> dict:
         marker = parts / "config_hash"
         old = marker.read_text().strip() if marker.exists() else None
         if old != h:
-            if not cfg.overwrite:
+            # a folder without a shard (a run that stopped before its first) holds no work
+            if not cfg.overwrite and any(parts.glob("shard_*.h5")):
                 raise ParameterError(f"{parts} holds shards of another config; pass "
                                      "overwrite=true to discard them")
             shutil.rmtree(parts)

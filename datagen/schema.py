@@ -50,25 +50,34 @@ def check_dataset(path) -> dict:
         if fmt != FORMAT_NAME:
             raise DatasetError(f"{path}: attribute /format is {fmt!r}, not {FORMAT_NAME!r} "
                                "(a foreign HDF5 file)")
-        version = int(f.attrs.get("schema_version", -1))
+        try:
+            version = int(f.attrs.get("schema_version", -1))
+        except (TypeError, ValueError):
+            version = f.attrs.get("schema_version")
         if version != SCHEMA_VERSION:
             raise DatasetError(f"{path}: /schema_version is {version}, this reader reads "
                                f"{SCHEMA_VERSION}")
         if "signals" not in f:
             raise DatasetError(f"{path}: missing dataset /signals")
         sig = f["signals"]
-        if sig.ndim != 3 or sig.dtype != np.float32:
+        if not isinstance(sig, h5py.Dataset) or sig.ndim != 3 or sig.dtype != np.float32:
             raise DatasetError(f"{path}: /signals must be float32 (N, channels, samples), got "
-                               f"{sig.dtype} {sig.shape}")
+                               + (f"{sig.dtype} {sig.shape}" if isinstance(sig, h5py.Dataset)
+                                  else "a group"))
         n = sig.shape[0]
         for name in LABELS:
             key = f"labels/{name}"
             if key not in f:
                 raise DatasetError(f"{path}: missing dataset /{key}")
+            if not isinstance(f[key], h5py.Dataset) or not np.issubdtype(f[key].dtype,
+                                                                          np.integer):
+                raise DatasetError(f"{path}: /{key} must be a dataset of integer codes")
             if f[key].shape != (n,):
                 raise DatasetError(f"{path}: /{key} has shape {f[key].shape}, expected ({n},)")
-        names = [s.decode() if isinstance(s, bytes) else str(s)
-                 for s in f.attrs.get("channel_names", [])]
+        raw = f.attrs.get("channel_names", [])
+        if np.ndim(raw) != 1:
+            raise DatasetError(f"{path}: /channel_names must be a list of names, got {raw!r}")
+        names = [s.decode() if isinstance(s, bytes) else str(s) for s in raw]
         if len(names) != sig.shape[1]:
             raise DatasetError(f"{path}: /channel_names lists {len(names)} channels, /signals "
                                f"has {sig.shape[1]}")
@@ -92,6 +101,13 @@ def check_dataset(path) -> dict:
                 raise DatasetError(f"{path}: /labels/{name} holds codes {int(codes.min())} to "
                                    f"{int(codes.max())}; the schema's are 0 to "
                                    f"{len(classes) - 1} ({', '.join(classes)})")
+        try:
+            rate = float(f.attrs["sample_rate"])
+        except (KeyError, TypeError, ValueError):
+            raise DatasetError(f"{path}: /sample_rate must be a number of Hz, got "
+                               f"{f.attrs.get('sample_rate')!r}") from None
+        if not (np.isfinite(rate) and rate > 0):
+            raise DatasetError(f"{path}: /sample_rate must be > 0 Hz, got {rate!r}")
         return {"windows": n, "channels": names, "samples": sig.shape[2],
-                "sample_rate": float(f.attrs["sample_rate"]),
+                "sample_rate": rate,
                 "instances": int(f["instances/instance_id"].shape[0])}

@@ -68,7 +68,9 @@ def check_range(name: str, value, low: float, high: float, *, unit: str = "",
 
 def check_integer(name: str, value, minimum: int | None = None) -> int:
     """Return ``value`` as an int, raising unless it is an integer >= ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+    if isinstance(value, bool):
+        raise ParameterError(f"{name} must be an integer, got {value!r}")
+    if not isinstance(value, numbers.Integral):
         if isinstance(value, numbers.Real) and float(value).is_integer():
             value = int(value)
         else:

@@ -95,23 +95,60 @@ def load_faults(path):
     """
     import yaml
 
+    class _UniqueKeys(yaml.SafeLoader):
+        """A YAML mapping that names a key twice is refused (the last would win silently)."""
+
+    def _mapping(loader, node, deep=False):
+        keys = [loader.construct_object(k, deep=deep) for k, _ in node.value]
+        twice = sorted({str(k) for k in keys if keys.count(k) > 1})
+        if twice:
+            raise ParameterError(f"--faults: {path} names {', '.join(twice)} twice in one "
+                                 f"mapping (line {node.start_mark.line + 1})")
+        return loader.construct_mapping(node, deep=deep)
+
+    _UniqueKeys.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
     try:
-        with open(path) as fh:
-            data = yaml.safe_load(fh)
+        with open(path, encoding="utf-8") as fh:
+            data = yaml.load(fh, Loader=_UniqueKeys)  # noqa: S506 - a SafeLoader subclass
     except OSError as exc:
         raise ParameterError(f"--faults: cannot read {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"--faults: {path} is not a UTF-8 text (YAML) file") from None
     except yaml.YAMLError as exc:
         raise ParameterError(f"--faults: {path} is not valid YAML: {exc}") from None
     if isinstance(data, dict) and "faults" in data:
         data = data["faults"]
     if data is None:
+        warnings.warn(f"--faults: {path} lists no faults: a healthy pair", stacklevel=2)
         return ()
     if not isinstance(data, list):
         raise ParameterError(f"--faults: {path} must hold a list of faults")
     return faults_from_list(data)
 
 
+def _check_output_paths(files=(), plot=None) -> None:
+    """Output files whose folder exists and a plot whose format matplotlib writes: checked
+    before the computation, so a typo costs no time and leaves no partial set of outputs."""
+    from pathlib import Path
+    for option, path in [*files, ("--plot", plot)]:
+        if path is None:
+            continue
+        folder = Path(path).parent
+        if not folder.is_dir():
+            raise ParameterError(f"{option} {path}: no such directory {folder}")
+        if Path(path).is_dir():
+            raise ParameterError(f"{option} {path} is a directory; give a file name")
+    if plot is not None:
+        from matplotlib.backend_bases import FigureCanvasBase
+        ext = Path(plot).suffix.lower().lstrip(".")
+        formats = FigureCanvasBase.get_supported_filetypes()
+        if ext not in formats:
+            raise ParameterError(f"--plot {plot}: format {ext!r} not supported; use one of "
+                                 f"{', '.join(sorted(formats))}")
+
+
 def _cmd_tvms(args) -> int:
+    _check_output_paths([("--csv", args.csv)], args.plot)
     pair = apply_overrides(preset(args.preset), args.set or [])
     faults = load_faults(args.faults) if args.faults else ()
     with warnings.catch_warnings(record=True) as caught:
@@ -139,6 +176,7 @@ def _cmd_simulate(args) -> int:
     from .dynamics import Operating, simulate
     from .signals import amplitude_spectrum, find_peaks
 
+    _check_output_paths([("--save", args.save)], args.plot)
     pair = apply_overrides(preset(args.preset), args.set or [])
     faults = load_faults(args.faults) if args.faults else ()
     op = Operating(speed_rpm=args.rpm, load_torque=args.torque)

@@ -50,8 +50,9 @@ from typing import Sequence
 
 import numpy as np
 
-from ._validation import (ParameterError, check_integer, check_nonnegative, check_positive,
-                          check_range)
+from ._validation import (ParameterError, check_finite, check_integer, check_nonnegative,
+                          check_positive, check_range)
+from .faults import Crack, Spall
 from .geometry import GearPair
 from ._chebyshev import barycentric, lobatto
 from .mesh import mesh_stiffness
@@ -65,15 +66,32 @@ __all__ = ["Operating", "HousingModel", "DynamicParameters", "SimulationResult",
 N_TE_TERMS = 8  # shaft-order transmission-error terms per configuration
 
 # ============================================================================ inputs
+def _term_triples(name, terms, what="relative amplitude"):
+    """The (order, amplitude, phase) triples of a sequence, as sequences of length 3."""
+    if terms is None:
+        return ()
+    if isinstance(terms, (str, bytes, dict)) or not isinstance(terms, Sequence):
+        raise ParameterError(f"{name} must be a sequence of (order, {what}, phase), got "
+                             f"{terms!r}")
+    for i, t in enumerate(terms):
+        if isinstance(t, (str, bytes)) or not isinstance(t, Sequence) or len(t) != 3:
+            raise ParameterError(f"{name}[{i}] must be (order, {what}, phase), got {t!r}")
+    return terms
+
+
 def _check_terms(name, terms):
     out = []
-    for i, t in enumerate(terms or ()):
-        if len(t) != 3:
-            raise ParameterError(f"{name}[{i}] must be (order, relative amplitude, phase)")
+    for i, t in enumerate(_term_triples(name, terms)):
         order = check_positive(f"{name}[{i}].order", t[0])
         amp = check_range(f"{name}[{i}].amplitude", t[1], 0.0, 0.5)
-        out.append((order, amp, float(t[2])))
+        out.append((order, amp, check_finite(f"{name}[{i}].phase", t[2])))
     return tuple(out)
+
+
+def _check_sequence(name, values):
+    if isinstance(values, (str, bytes, dict)) or not isinstance(values, Sequence):
+        raise ParameterError(f"{name} must be a sequence of numbers, got {values!r}")
+    return values
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,6 +167,8 @@ class HousingModel:
     anti_alias_cutoff: float = 0.4
 
     def __post_init__(self):
+        for name in ("frequencies", "damping_ratios", "modal_masses", "bearing_weights"):
+            _check_sequence(f"housing.{name}", getattr(self, name))
         n = len(self.frequencies)
         if n == 0 or len(self.damping_ratios) != n or len(self.modal_masses) != n:
             raise ParameterError("housing frequencies, damping_ratios and modal_masses must be "
@@ -161,6 +181,7 @@ class HousingModel:
         object.__setattr__(self, "modal_masses", tuple(
             check_positive(f"housing.modal_masses[{i}]", m) for i, m in enumerate(self.modal_masses)))
         check_range("housing.anti_alias_cutoff", self.anti_alias_cutoff, 0.05, 0.5)
+        check_finite("housing.sensor_angle", self.sensor_angle)
         if len(self.bearing_weights) != 2:
             raise ParameterError("housing.bearing_weights must be (pinion, gear)")
         object.__setattr__(self, "bearing_weights", tuple(
@@ -207,16 +228,19 @@ class DynamicParameters:
 
     def __post_init__(self):
         check_range("mesh_damping_ratio", self.mesh_damping_ratio, 0.0, 1.0)
+        check_finite("transmission_error_mean", self.transmission_error_mean)
         check_nonnegative("transmission_error_amplitude", self.transmission_error_amplitude)
+        check_finite("transmission_error_phase", self.transmission_error_phase)
         check_nonnegative("torsional_damping_pinion", self.torsional_damping_pinion)
+        if not isinstance(self.contact_loss, bool):
+            raise ParameterError(f"contact_loss must be True or False, got "
+                                 f"{self.contact_loss!r}")
         terms = []
-        for i, t in enumerate(self.transmission_error_terms or ()):
-            if len(t) != 3:
-                raise ParameterError(f"transmission_error_terms[{i}] must be (order, "
-                                     "amplitude, phase)")
+        for i, t in enumerate(_term_triples("transmission_error_terms",
+                                            self.transmission_error_terms, "amplitude")):
             terms.append((check_positive(f"transmission_error_terms[{i}].order", t[0]),
                           check_nonnegative(f"transmission_error_terms[{i}].amplitude", t[1]),
-                          float(t[2])))
+                          check_finite(f"transmission_error_terms[{i}].phase", t[2])))
         if len(terms) > N_TE_TERMS:
             raise ParameterError(f"at most {N_TE_TERMS} transmission_error_terms")
         object.__setattr__(self, "transmission_error_terms", tuple(terms))
@@ -238,9 +262,12 @@ def _bearings(pair: GearPair):
         for name in ("bearing_stiffness_x", "bearing_stiffness_y", "bearing_damping_x",
                      "bearing_damping_y"):
             v = getattr(member, name)
+            label = f"{'pinion' if member is pair.pinion else 'gear'}.{name}"
             if v is None:
-                raise ParameterError(f"{'pinion' if member is pair.pinion else 'gear'}.{name} "
-                                     "must be set for the dynamic model")
+                raise ParameterError(f"{label} must be set for the dynamic model")
+            if name.startswith("bearing_stiffness") and not v > 0:
+                # a free support has no static equilibrium under the mesh force
+                raise ParameterError(f"{label} must be > 0 for the dynamic model, got {v!r}")
             vals.append(v)
     return np.array(vals).reshape(2, 4)  # rows pinion, gear: kx, ky, cx, cy
 
@@ -586,6 +613,26 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
             out[ci, sel] = kx[i0:i0 + m]
             i0 += m
     return out.reshape(cycles.size, n, 3)
+
+
+def _checked_faults(pair: GearPair, faults, where: str) -> tuple:
+    """A configuration's faults as fault objects, each on a tooth its member has (before any
+    tooth shift of :func:`_normalised_faults`, so errors name the teeth as given)."""
+    from .faults import faults_from_list
+    if isinstance(faults, (str, bytes, dict)) or (
+            faults is not None and not isinstance(faults, (Sequence, Crack, Spall))):
+        raise ParameterError(f"{where}.faults must be a list of faults, got "
+                             f"{type(faults).__name__}")
+    try:
+        faults = faults_from_list(faults)
+    except ParameterError as exc:
+        raise ParameterError(f"{where}.{exc}") from None
+    for j, f in enumerate(faults):
+        teeth = getattr(pair, f.member).teeth
+        if not 0 <= f.tooth < teeth:
+            raise ParameterError(f"{where}.faults[{j}]: tooth must be in 0..{teeth - 1} (the "
+                                 f"{f.member} has {teeth} teeth), got {f.tooth}")
+    return faults
 
 
 def _normalised_faults(faults):
@@ -945,12 +992,18 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     duration = check_positive("duration", duration)
     sample_rate = check_positive("sample_rate", sample_rate)
     transient = check_nonnegative("transient", transient)
+    if isinstance(configurations, (dict, str)) or not isinstance(configurations, Sequence):
+        raise ParameterError("configurations must be a sequence (list or tuple) of dicts, got "
+                             f"{type(configurations).__name__}")
     if not configurations:
         raise ParameterError("configurations must not be empty")
     _bearings(pair)
     B = len(configurations)
     ops, pars, faults_list, phis = [], [], [], []
     for i, cfg in enumerate(configurations):
+        if not isinstance(cfg, dict):
+            raise ParameterError(f"configurations[{i}] must be a dict, got "
+                                 f"{type(cfg).__name__}")
         unknown = set(cfg) - {"faults", "operating", "parameters", "initial_angle"}
         if unknown:
             raise ParameterError(f"configurations[{i}]: unknown key(s) {sorted(unknown)}")
@@ -959,8 +1012,9 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
         if not isinstance(par, DynamicParameters):
             raise ParameterError(f"configurations[{i}].parameters must be DynamicParameters")
         pars.append(par)
-        faults_list.append(tuple(cfg.get("faults") or ()))
-        phis.append(float(cfg.get("initial_angle", 0.0)))
+        faults_list.append(_checked_faults(pair, cfg.get("faults"), f"configurations[{i}]"))
+        phis.append(check_finite(f"configurations[{i}].initial_angle",
+                                 cfg.get("initial_angle", 0.0)))
     n_h = len(pars[0].housing.frequencies)
     if any(len(p.housing.frequencies) != n_h for p in pars):
         raise ParameterError("all configurations must have the same number of housing modes")
@@ -968,8 +1022,21 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     # angle grid: fine enough for the fastest sample; nodes on the contact events
     speeds = [(op.speed_rpm * (1 - sum(a for _, a, _ in op.speed_fluctuation)),
                op.speed_rpm * (1 + sum(a for _, a, _ in op.speed_fluctuation))) for op in ops]
+    top = max(s_[1] for s_ in speeds)
+    rate = anti_alias_rate or sample_rate  # the output's rate
+    if rate <= 2 * pair.pinion.teeth * top / 60:
+        raise ParameterError(f"sample_rate {rate:g} Hz must exceed twice the mesh frequency "
+                             f"({pair.pinion.teeth * top / 60:g} Hz at {top:g} rpm, the batch's "
+                             "fastest speed)")
     if grid_speed_range is not None:
-        lo, hi = grid_speed_range
+        try:
+            lo, hi = (check_positive("grid_speed_range", v) for v in grid_speed_range)
+        except (TypeError, ValueError):
+            raise ParameterError(f"grid_speed_range must be (low, high) in rpm with 0 < low <= "
+                                 f"high, got {grid_speed_range!r}") from None
+        if not lo <= hi:
+            raise ParameterError(f"grid_speed_range must be (low, high) in rpm with 0 < low <= "
+                                 f"high, got {grid_speed_range!r}")
         if min(s_[0] for s_ in speeds) < lo * (1 - 1e-12) or max(
                 s_[1] for s_ in speeds) > hi * (1 + 1e-12):
             raise ParameterError(f"grid_speed_range {grid_speed_range} rpm must contain every "
@@ -1189,6 +1256,13 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
     initial angle at t = 0): what a shaft encoder reads, for order tracking and
     time-synchronous averaging (the vibratory rotation, micro-radians, is left out).
     """
+    # the values as given (the kernel's own are the internal rate and the margins around them)
+    duration = check_positive("duration", duration)
+    sample_rate = check_positive("sample_rate", sample_rate)
+    transient = check_nonnegative("transient", transient)
+    if int(round(duration * sample_rate)) < 2:
+        raise ParameterError(f"duration {duration:g} s at sample_rate {sample_rate:g} Hz gives "
+                             f"{int(round(duration * sample_rate))} samples; at least 2 are needed")
     oversample = check_integer("oversample", oversample, minimum=1)
     outputs = _check_outputs(outputs)
     wanted = [SIGNALS.index(name) for name in outputs]

@@ -92,11 +92,16 @@ class Crack:
             object.__setattr__(self, "length", check_nonnegative("length", self.length))
         check_choice("front", self.front, CRACK_FRONTS)
         if self.depths is not None:
+            if isinstance(self.depths, (str, bytes, dict)) or not hasattr(self.depths, "__len__"):
+                raise ParameterError(f"depths must be a sequence of depths (m), got "
+                                     f"{self.depths!r}")
             d = tuple(check_nonnegative(f"depths[{i}]", v) for i, v in enumerate(self.depths))
             if not d:
                 raise ParameterError("depths must not be empty")
+            if self.depth != max(d):
+                raise ParameterError(f"depth must be the largest of depths ({max(d)!r} m) when "
+                                     f"depths is given, got {self.depth!r}")
             object.__setattr__(self, "depths", d)
-            object.__setattr__(self, "depth", max(d))
 
     @property
     def varies_across_face(self) -> bool:
@@ -259,24 +264,40 @@ def fault_from_dict(d: dict):
     if kind not in classes:
         raise ParameterError(f"fault type must be 'crack' or 'spall', got {kind!r}")
     cls = classes[kind]
-    for key, value in list(d.items()):
+    def numeric(value):
         # YAML 1.1 reads "1e-3" (no dot) as a string: accept numeric text for numeric fields
-        if isinstance(value, str) and key not in ("member", "front", "shape"):
+        if isinstance(value, str):
             try:
-                d[key] = float(value)
+                return float(value)
             except ValueError:
-                pass
+                return value
+        if isinstance(value, (list, tuple)):
+            return type(value)(numeric(v) for v in value)
+        return value
+
+    for key, value in list(d.items()):
+        if key not in ("member", "front", "shape"):
+            d[key] = numeric(value)
     for key in list(d):
         if key.endswith("_deg"):
-            d[key[:-4]] = math.radians(float(d.pop(key)))
+            if key[:-4] in d:
+                raise ParameterError(f"give {key[:-4]} (rad) or {key} (degrees), not both")
+            value = d.pop(key)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"{key} must be a number of degrees, got {value!r}")
+            d[key[:-4]] = math.radians(float(value))
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(d) - names)
     if unknown:
         raise ParameterError(f"unknown {kind} field(s) {', '.join(unknown)}; known: "
                              f"{', '.join(sorted(names))}")
     if kind == "crack" and d.get("depths") is not None:
+        if not isinstance(d["depths"], (list, tuple)) or not d["depths"]:
+            raise ParameterError(f"crack depths must be a non-empty list of depths (m), got "
+                                 f"{d['depths']!r}")
         d["depths"] = tuple(d["depths"])
-        d.setdefault("depth", max(d["depths"]))
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in d["depths"]):
+            d.setdefault("depth", max(d["depths"]))
     try:
         return cls(**d)
     except TypeError as exc:

@@ -89,6 +89,9 @@ def find_peaks(frequency, amplitude, near, tolerance: float):
     """
     f = np.asarray(frequency, dtype=float)
     a = np.asarray(amplitude, dtype=float)
+    if f.ndim != 1 or f.shape != a.shape or f.size < 3:
+        raise ParameterError(f"frequency and amplitude must be 1-D of equal length >= 3, got "
+                             f"{f.shape} and {a.shape}")
     df = f[1] - f[0]
     out_f, out_a = [], []
     for f0 in np.atleast_1d(near):
@@ -130,9 +133,14 @@ def envelope(signal, sample_rate: float | None = None, band: tuple | None = None
     from scipy.signal import butter, hilbert, sosfiltfilt
 
     x = np.asarray(signal, dtype=float)
+    if x.shape[-1:] == (0,) or x.ndim == 0:
+        raise ParameterError("signal must have at least 1 sample")
     if band is not None:
         if sample_rate is None:
             raise ParameterError("sample_rate is needed with band")
+        sample_rate = check_positive("sample_rate", sample_rate)
+        if isinstance(band, (str, bytes)) or len(band) != 2:
+            raise ParameterError(f"band must be (low, high) in Hz, got {band!r}")
         lo, hi = band
         if not 0 < lo < hi < sample_rate / 2:
             raise ParameterError(f"band must satisfy 0 < low < high < sample_rate/2, got {band}")
@@ -218,7 +226,8 @@ def _angular_resample(signal, sample_rate, shaft_angle, speed_rpm, samples_per_r
         angle = 2 * math.pi * check_positive("speed_rpm", speed_rpm) / 60.0 * t
     else:
         angle = np.asarray(shaft_angle, dtype=float)
-        if angle.shape != x.shape[-1:] or np.any(np.diff(angle) <= 0):
+        if (angle.shape != x.shape[-1:] or not np.all(np.isfinite(angle))
+                or np.any(np.diff(angle) <= 0)):
             raise ParameterError("shaft_angle must be increasing, one value per sample")
     samples_per_rev = check_integer("samples_per_rev", samples_per_rev, minimum=8)
     if method not in RESAMPLING_METHODS:
@@ -293,9 +302,23 @@ def _filter_orders(tsa, keep):
     return np.fft.irfft(np.where(keep, spec, 0.0), n=tsa.size)
 
 
+def _check_tsa(tsa, teeth):
+    """A TSA as a 1-D finite float array of one revolution, and its gear's tooth count, whose
+    mesh order must lie below the TSA's Nyquist order (ParameterError otherwise)."""
+    tsa = np.asarray(tsa, dtype=float)
+    if tsa.ndim != 1 or tsa.size < 8 or not np.all(np.isfinite(tsa)):
+        raise ParameterError(f"tsa must be one revolution as a 1-D finite array of at least 8 "
+                             f"samples, got shape {tsa.shape}")
+    teeth = check_integer("teeth", teeth, minimum=1)
+    if teeth > tsa.size // 2:
+        raise ParameterError(f"teeth ({teeth}) must be at most half the TSA's {tsa.size} "
+                             "samples per revolution (the mesh order below the Nyquist order)")
+    return tsa, teeth
+
+
 def regular_signal(tsa, teeth: int):
     """Mesh harmonics of a TSA (one revolution of a gear with ``teeth`` teeth)."""
-    tsa = np.asarray(tsa, dtype=float)
+    tsa, teeth = _check_tsa(tsa, teeth)
     k = np.arange(tsa.size // 2 + 1)
     keep = (k % teeth == 0) & (k > 0)
     return _filter_orders(tsa, keep)
@@ -303,14 +326,14 @@ def regular_signal(tsa, teeth: int):
 
 def difference_signal(tsa, teeth: int):
     """TSA minus shaft orders 1-3, mesh harmonics and their first sidebands (Lebold 2000)."""
-    tsa = np.asarray(tsa, dtype=float)
+    tsa, teeth = _check_tsa(tsa, teeth)
     tsa = tsa - tsa.mean()
     return tsa - _filter_orders(tsa, _harmonic_mask(tsa.size, teeth, 1))
 
 
 def residual_signal(tsa, teeth: int):
     """TSA minus shaft orders 1-3 and the mesh harmonics (sidebands kept)."""
-    tsa = np.asarray(tsa, dtype=float)
+    tsa, teeth = _check_tsa(tsa, teeth)
     tsa = tsa - tsa.mean()
     return tsa - _filter_orders(tsa, _harmonic_mask(tsa.size, teeth, 0))
 
@@ -342,7 +365,7 @@ def crest_factor(x):
 
 def fm0(tsa, teeth: int, harmonics: int | None = None):
     """FM0 = peak-to-peak of the TSA / sum of the mesh-harmonic amplitudes (Stewart 1977)."""
-    tsa = np.asarray(tsa, dtype=float)
+    tsa, teeth = _check_tsa(tsa, teeth)
     spec = np.abs(np.fft.rfft(tsa)) * 2 / tsa.size
     k = np.arange(teeth, spec.size, teeth)
     if harmonics is not None:

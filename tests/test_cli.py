@@ -81,6 +81,9 @@ def test_example_fault_file_runs():
      "depth: 1e-4}\n", "spall width must be <= face_width"),
     ("{not a list: 1}\n", "must hold a list"),
     ("- [unclosed\n", "not valid YAML"),
+    ("- {type: crack, member: pinion, tooth: 0, tooth: 5, depth: 1e-3}\n", "names tooth twice"),
+    ("- {type: crack, member: pinion, tooth: 0, depth: 1e-3, angle: 0.2, angle_deg: 60}\n",
+     "give angle (rad) or angle_deg (degrees), not both"),
 ])
 def test_bad_fault_files(tmp_path, text, words):
     f = tmp_path / "faults.yaml"
@@ -102,6 +105,19 @@ def test_simulate_cli(tmp_path):
     assert data["housing_acceleration"].shape == (6000,)
     assert data["displacement"].shape == (6000, 6)
     assert png.stat().st_size > 1000
+
+
+def test_bad_output_paths_are_refused_before_computing(tmp_path):
+    out = run_cli("tvms", "--preset", "seed_dynamics", "--csv", str(tmp_path / "k.csv"),
+                  "--plot", str(tmp_path / "k.unknownext"))
+    assert out.returncode == 2 and "format 'unknownext' not supported" in out.stderr
+    assert list(tmp_path.iterdir()) == []
+    out = run_cli("simulate", "--preset", "seed_dynamics", "--duration", "0.02", "--save",
+                  str(tmp_path / "nodir" / "x.npz"))
+    assert out.returncode == 2 and "no such directory" in out.stderr
+    (tmp_path / "bin.yaml").write_bytes(b"\xff\xfe\x00garbage")
+    out = run_cli("tvms", "--preset", "seed_dynamics", "--faults", str(tmp_path / "bin.yaml"))
+    assert out.returncode == 2 and "not a UTF-8 text (YAML) file" in out.stderr
 
 
 def test_simulate_cli_bad_speed():

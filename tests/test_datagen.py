@@ -1,6 +1,7 @@
 import errno
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -175,11 +176,39 @@ def test_interrupted_run_resumes_to_the_same_data(tmp_path, sig):
     ("domain.snr_db=[30,10]", "domain.snr_db: min"),
     ("scenario.crack_depth=[[1e-3,2e-3],[0.5e-3,1e-3],[2e-3,3e-3]]", "overlaps"),
     ("channels=[velocity]", "channels must be"),
+    ("channels=[housing_acceleration,housing_acceleration]", "each named once"),
+    ("transient=-1", "transient must be >= 0"),
+    ("seed=-1", "seed must be an integer >= 0"),
+    ("body=classik", "body must be one of"),
+    ("sample_rate=800 window_samples=64", "must exceed twice the mesh frequency"),
+    ("operating.speed_rpm=[nan,1000]", "operating.speed_rpm must be a finite"),
+    ("scenario.fault_type_probabilities.healthy=nan", "probabilities must be finite"),
+    ("domain.adc_headroom=[0,0]", "domain.adc_headroom: min must be >= 1"),
+    ("operating.speed_rpm=[1e-5,1e-5]", "operating.speed_rpm: min must be >= 1"),
+    ("+domain.exclude.snr_db=[0,100]", "covers the whole range"),
+    ("scenario.crack_depth=[[0.3e-3,0.8e-3],[0.8e-3,1.5e-3],[3.5e-3,6e-3]]",
+     "scenario.crack_depth (level 3, largest, on the pinion): crack depth must be <"),
 ])
 def test_invalid_config_is_a_clear_error_and_writes_nothing(tmp_path, override, words):
-    with pytest.raises(ParameterError, match=words.replace("[", r"\[")):
-        run(make_cfg(tmp_path, override))
+    with pytest.raises(ParameterError, match=re.escape(words)):
+        run(make_cfg(tmp_path, *override.split()))
     assert not (tmp_path / "d.h5").exists()
+
+
+def test_a_parts_folder_without_shards_does_not_block_a_run(tmp_path):
+    # a run that stopped before its first shard (another config) leaves only its marker
+    parts = tmp_path / "d.h5.parts"
+    parts.mkdir()
+    (parts / "config_hash").write_text("0123456789abcdef")
+    assert run(make_cfg(tmp_path))["status"] != "complete"
+    assert check_dataset(tmp_path / "d.h5")["windows"] == 12
+    # with a shard of another config inside, it is refused without overwrite=true
+    parts = tmp_path / "e.h5.parts"
+    parts.mkdir()
+    (parts / "config_hash").write_text("0123456789abcdef")
+    (parts / "shard_00000.h5").write_bytes(b"")
+    with pytest.raises(ParameterError, match="holds shards of another config"):
+        run(make_cfg(tmp_path, name="e.h5"))
 
 
 def test_config_typo_names_the_key(tmp_path):

@@ -295,3 +295,22 @@ def test_shapes_elliptical_rotated_and_depth_map(pair):
     assert rotated.stiffness.mean() < h.mean()
     with pytest.raises(ParameterError, match="depth map values"):
         spall(pair, shape=2 * ones)
+
+
+def test_more_bad_fault_fields_are_named():
+    with pytest.raises(ParameterError, match="depth must be the largest of depths"):
+        Crack("pinion", 0, depth=2e-3, depths=(0.5e-3, 1e-3))
+    with pytest.raises(ParameterError, match="tooth must be an integer, got True"):
+        Crack("pinion", True, depth=1e-3)
+    with pytest.raises(ParameterError, match="depths must be a sequence"):
+        Crack("pinion", 0, depth=1e-3, depths=1e-3)
+    with pytest.raises(ParameterError, match="give angle \\(rad\\) or angle_deg"):
+        fault_from_dict({"type": "crack", "member": "pinion", "tooth": 0, "depth": 1e-3,
+                         "angle": 0.2, "angle_deg": 60})
+    with pytest.raises(ParameterError, match="angle_deg must be a number of degrees"):
+        fault_from_dict({"type": "crack", "member": "pinion", "tooth": 0, "depth": 1e-3,
+                         "angle_deg": "abc"})
+    # YAML 1.1 numeric text inside a list is read as numbers, as a scalar is
+    c = fault_from_dict({"type": "crack", "member": "pinion", "tooth": 0,
+                         "depths": ["5e-4", "1e-3"]})
+    assert c.depths == (5e-4, 1e-3) and c.depth == 1e-3

@@ -145,3 +145,19 @@ def test_bad_signal_input():
         sg.time_synchronous_average(tone(10, n=100), FS, speed_rpm=60.0)
     with pytest.raises(ParameterError, match="band must satisfy"):
         sg.envelope(tone(10), FS, band=(100.0, 6000.0))
+    with pytest.raises(ParameterError, match="band must be \\(low, high\\)"):
+        sg.envelope(tone(10), FS, band=(100.0,))
+    angle = np.linspace(0, 40 * np.pi, int(FS))
+    angle[5] = np.nan
+    with pytest.raises(ParameterError, match="shaft_angle must be increasing"):
+        sg.time_synchronous_average(tone(10, n=int(FS)), FS, shaft_angle=angle)
+    tsa = np.sin(np.linspace(0, 2 * np.pi * 26, 1024, endpoint=False))
+    for teeth, words in ((0, "teeth must be an integer >= 1"), (-26, "teeth must be"),
+                         (600, "at most half the TSA's 1024 samples")):
+        for fn in (sg.fm0, sg.fm4, sg.na4, sg.m6a, sg.m8a, sg.energy_ratio, sg.regular_signal):
+            with pytest.raises(ParameterError, match=words):
+                fn(tsa, teeth)
+    with pytest.raises(ParameterError, match="tsa must be one revolution"):
+        sg.fm0(np.zeros((2, 512)), 26)
+    with pytest.raises(ParameterError, match="equal length >= 3"):
+        sg.find_peaks(np.arange(10.0), np.ones(9), [5.0], 1.0)
