@@ -84,9 +84,12 @@ def apply_overrides(pair: GearPair, assignments) -> GearPair:
         else:
             raise ParameterError(f"--set {key}: unknown member {member!r}; use pinion, gear, "
                                  "both or pair")
-    pinion = pair.pinion.replace(**changes["pinion"]) if changes["pinion"] else pair.pinion
-    gear = pair.gear.replace(**changes["gear"]) if changes["gear"] else pair.gear
-    return pair.replace(pinion=pinion, gear=gear, **changes["pair"])
+    try:
+        pinion = pair.pinion.replace(**changes["pinion"]) if changes["pinion"] else pair.pinion
+        gear = pair.gear.replace(**changes["gear"]) if changes["gear"] else pair.gear
+        return pair.replace(pinion=pinion, gear=gear, **changes["pair"])
+    except TypeError as exc:  # a value of a type no check expected (a list for a name)
+        raise ParameterError(f"--set: a value of the wrong type ({exc})") from None
 
 
 def load_faults(path):

@@ -310,6 +310,9 @@ def faults_from_list(items: Sequence) -> tuple:
         return ()
     if isinstance(items, (Crack, Spall)):
         return (items,)
+    if isinstance(items, (str, bytes, dict)) or not isinstance(items, (list, tuple)):
+        raise ParameterError(f"faults must be a list of faults (Crack, Spall or mappings), got "
+                             f"{type(items).__name__}")
     out = []
     for i, item in enumerate(items):
         if isinstance(item, (Crack, Spall)):

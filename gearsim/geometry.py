@@ -226,6 +226,11 @@ class Gear:
     # ----------------------------------------------------------------------- utilities
     def replace(self, **changes) -> "Gear":
         """Return a copy with some fields changed (validated again)."""
+        known = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ParameterError(f"Gear.replace: unknown field(s) {', '.join(unknown)}; "
+                                 f"known: {', '.join(sorted(known))}")
         return dataclasses.replace(self, **changes)
 
     @classmethod
@@ -382,5 +387,10 @@ class GearPair:
 
     def replace(self, **changes) -> "GearPair":
         """Return a copy with some fields changed (validated again)."""
+        known = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ParameterError(f"GearPair.replace: unknown field(s) {', '.join(unknown)}; "
+                                 f"known: {', '.join(sorted(known))}")
         return dataclasses.replace(self, **changes)
 

@@ -550,7 +550,11 @@ def mesh_stiffness(pair: GearPair, faults: Sequence = (), body: str = "improved"
             n = max(1, int(round(revolutions * pair.pinion.teeth * points_per_mesh)))
         angles = np.arange(n) * (pair.mesh_angle / points_per_mesh)
     else:
-        angles = np.asarray(angles, dtype=float).ravel()
+        try:
+            angles = np.asarray(angles, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise ParameterError(f"angles must be an array of pinion angles (rad), got "
+                                 f"{angles!r}") from None
         if angles.size == 0 or not np.all(np.isfinite(angles)):
             raise ParameterError("angles must be a non-empty array of finite pinion angles (rad)")
 

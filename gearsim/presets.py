@@ -54,6 +54,6 @@ def preset(name: str) -> GearPair:
     """Return the named gear pair (see the module docstring for the values and their sources)."""
     try:
         return PRESETS[name]()
-    except KeyError:
+    except (KeyError, TypeError):  # an unknown or an unhashable name
         raise ParameterError(f"preset must be one of {', '.join(sorted(PRESETS))}, got {name!r}"
                              ) from None

@@ -314,3 +314,18 @@ def test_more_bad_fault_fields_are_named():
     c = fault_from_dict({"type": "crack", "member": "pinion", "tooth": 0,
                          "depths": ["5e-4", "1e-3"]})
     assert c.depths == (5e-4, 1e-3) and c.depth == 1e-3
+
+
+def test_faults_and_angles_of_the_wrong_type_are_named():
+    pair = gearsim.preset("seed_dynamics")
+    for faults in (5, "crack", {"type": "crack"}):
+        with pytest.raises(ParameterError, match="faults must be a list of faults"):
+            gearsim.mesh_stiffness(pair, faults=faults)
+    with pytest.raises(ParameterError, match="angles must be an array of pinion angles"):
+        gearsim.mesh_stiffness(pair, angles="abc")
+    with pytest.raises(ParameterError, match="preset must be one of"):
+        gearsim.preset(["seed_dynamics"])
+    with pytest.raises(ParameterError, match="Gear.replace: unknown field.*teth"):
+        pair.pinion.replace(teth=3)
+    with pytest.raises(ParameterError, match="GearPair.replace: unknown field"):
+        pair.replace(pinon=pair.pinion)
