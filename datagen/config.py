@@ -285,8 +285,11 @@ def validate(cfg) -> None:
         if key not in ("housing_frequency_scale", "snr_db", "runout_pinion", "speed_fluctuation"):
             raise ParameterError(f"domain.exclude: unknown key {key!r}")
         a, b = _range(f"domain.exclude.{key}", r)
+        if getattr(d, key) is None:
+            raise ParameterError(f"domain.exclude.{key} needs a range domain.{key} to exclude "
+                                 "from; it is null")
         lo, hi = (float(v) for v in getattr(d, key))
-        if hi > lo and a <= lo and b >= hi:
+        if a <= lo and b >= hi:
             raise ParameterError(f"domain.exclude.{key} [{a:g}, {b:g}] covers the whole range "
                                  f"domain.{key} [{lo:g}, {hi:g}]: nothing is left to draw")
     # the pair itself (bearings needed by the dynamic model)

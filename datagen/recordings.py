@@ -32,8 +32,11 @@ def read_recording(path, variable: str | None = None) -> tuple[np.ndarray, float
     import warnings
     try:
         with warnings.catch_warnings():
-            # a truncated WAV or a complex array is refused, not read with a warning
-            warnings.simplefilter("error")
+            # a truncated WAV or a complex array is refused, not read with a warning (other
+            # warnings, e.g. a WAV's metadata chunk that scipy skips, stay warnings)
+            warnings.filterwarnings("error", category=np.exceptions.ComplexWarning)
+            warnings.filterwarnings("error", message=".*(Reached EOF prematurely|[Ii]ncomplete "
+                                    "chunk|truncated).*")
             x, rate = _read(path, suffix, variable)
             if not (np.issubdtype(x.dtype, np.integer) or np.issubdtype(x.dtype, np.floating)):
                 raise ParameterError(f"input {path}: expected real numbers, found data of type "

@@ -102,7 +102,9 @@ def load_faults(path):
         """A YAML mapping that names a key twice is refused (the last would win silently)."""
 
     def _mapping(loader, node, deep=False):
-        keys = [loader.construct_object(k, deep=deep) for k, _ in node.value]
+        # YAML merge keys (<<: *base) are not keys of their own: the explicit keys are counted
+        keys = [loader.construct_object(k, deep=deep) for k, _ in node.value
+                if k.tag != "tag:yaml.org,2002:merge"]
         twice = sorted({str(k) for k in keys if keys.count(k) > 1})
         if twice:
             raise ParameterError(f"--faults: {path} names {', '.join(twice)} twice in one "

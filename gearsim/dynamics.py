@@ -70,11 +70,12 @@ def _term_triples(name, terms, what="relative amplitude"):
     """The (order, amplitude, phase) triples of a sequence, as sequences of length 3."""
     if terms is None:
         return ()
-    if isinstance(terms, (str, bytes, dict)) or not isinstance(terms, Sequence):
+    if isinstance(terms, (str, bytes, dict)) or not isinstance(terms, (Sequence, np.ndarray)):
         raise ParameterError(f"{name} must be a sequence of (order, {what}, phase), got "
                              f"{terms!r}")
     for i, t in enumerate(terms):
-        if isinstance(t, (str, bytes)) or not isinstance(t, Sequence) or len(t) != 3:
+        if (isinstance(t, (str, bytes)) or not isinstance(t, (Sequence, np.ndarray))
+                or np.shape(t) != (3,)):
             raise ParameterError(f"{name}[{i}] must be (order, {what}, phase), got {t!r}")
     return terms
 
@@ -89,7 +90,8 @@ def _check_terms(name, terms):
 
 
 def _check_sequence(name, values):
-    if isinstance(values, (str, bytes, dict)) or not isinstance(values, Sequence):
+    if (isinstance(values, (str, bytes, dict))
+            or not isinstance(values, (Sequence, np.ndarray)) or np.ndim(values) != 1):
         raise ParameterError(f"{name} must be a sequence of numbers, got {values!r}")
     return values
 
@@ -1146,7 +1148,12 @@ def _check_outputs(outputs):
         return SIGNALS
     if isinstance(outputs, str):
         outputs = (outputs,)
-    outputs = tuple(outputs)
+    try:
+        outputs = tuple(outputs)
+        hash(outputs)
+    except TypeError:
+        raise ParameterError(f"outputs must be a sequence of names among {', '.join(SIGNALS)}; "
+                             f"got {outputs!r}") from None
     unknown = [o for o in outputs if o not in SIGNALS]
     if unknown or not outputs or len(set(outputs)) != len(outputs):
         raise ParameterError(f"outputs must be distinct names among {', '.join(SIGNALS)}; "
@@ -1243,10 +1250,12 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
     store_state : bool
         Also return displacements, velocities, accelerations and bearing forces.
     outputs : sequence of str, optional
-        The signals wanted, among ``SIGNALS`` (default all four). The others are neither
-        computed at the internal rate nor decimated, and are not in the result: the dataset
-        generator asks for the channels it stores (without the mesh force and the DTE, 9 % less
-        time on ``seed_dynamics`` batches).
+        The signals wanted, among ``SIGNALS`` (default all four); the others are not in the
+        result. Those left out are not decimated, and without ``dte`` and ``mesh_force`` (and
+        without ``store_state``) the kernel skips the mesh deflection and force at its
+        internal-rate instants (the sensor chain and the angle always run): the dataset
+        generator asks for the channels it stores (the housing acceleration and the angle:
+        9 % less time on ``seed_dynamics`` batches).
 
     Returns
     -------

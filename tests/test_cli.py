@@ -107,6 +107,15 @@ def test_simulate_cli(tmp_path):
     assert png.stat().st_size > 1000
 
 
+def test_fault_files_may_use_yaml_merge_keys(tmp_path):
+    f = tmp_path / "faults.yaml"
+    f.write_text("base: &b {type: crack, member: pinion, depth: 1e-3}\n"
+                 "faults:\n  - {<<: *b, tooth: 0}\n  - {<<: *b, tooth: 5, depth: 5e-4}\n")
+    from gearsim.cli import load_faults
+    a, b = load_faults(f)
+    assert (a.tooth, a.depth, b.tooth, b.depth) == (0, 1e-3, 5, 5e-4)
+
+
 def test_bad_output_paths_are_refused_before_computing(tmp_path):
     out = run_cli("tvms", "--preset", "seed_dynamics", "--csv", str(tmp_path / "k.csv"),
                   "--plot", str(tmp_path / "k.unknownext"))

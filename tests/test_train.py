@@ -937,3 +937,25 @@ def test_training_config_values_are_checked(dataset, tmp_path, override, words):
     with pytest.raises(ParameterError, match=words):
         run(train_cfg(dataset, tmp_path / "v", override))
     assert not (tmp_path / "v").exists()
+
+
+def test_a_wav_with_a_metadata_chunk_is_read(tmp_path):
+    # a Broadcast WAV's 'bext' chunk, which scipy skips with a warning, is no reason to refuse
+    import struct
+
+    from scipy.io import wavfile
+
+    from datagen.recordings import read_recording
+    x = np.sin(np.arange(4096) / 7.0).astype(np.float32)
+    wavfile.write(tmp_path / "plain.wav", 20000, x)
+    raw = (tmp_path / "plain.wav").read_bytes()
+    extra = b"bext" + struct.pack("<I", 8) + b"\x00" * 8
+    fmt_end = raw.index(b"data")
+    body = raw[12:fmt_end] + extra + raw[fmt_end:]
+    (tmp_path / "bext.wav").write_bytes(b"RIFF" + struct.pack("<I", 4 + len(body)) + b"WAVE"
+                                        + body)
+    y, rate = read_recording(tmp_path / "bext.wav")
+    assert rate == 20000.0 and np.array_equal(y[0], x.astype(np.float64))
+    (tmp_path / "cut.wav").write_bytes(raw[:len(raw) // 2])  # a truncated one is refused
+    with pytest.raises(ParameterError, match="cut.wav: cannot read"):
+        read_recording(tmp_path / "cut.wav")

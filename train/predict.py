@@ -88,14 +88,19 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
     return result
 
 
-def write_predictions(result: dict, path) -> Path:
-    """Every window's predictions and class probabilities of :func:`predict_recording` as a
-    CSV file (one row per window; written under a temporary name and renamed)."""
+def _check_out(path) -> Path:
     path = Path(path)
     if path.is_dir():
         raise ParameterError(f"out={path} is a directory; give a file name")
     if not path.parent.is_dir():
         raise ParameterError(f"out={path}: no such directory {path.parent}")
+    return path
+
+
+def write_predictions(result: dict, path) -> Path:
+    """Every window's predictions and class probabilities of :func:`predict_recording` as a
+    CSV file (one row per window; written under a temporary name and renamed)."""
+    path = _check_out(path)
     tasks = list(result["probabilities"])
     header = ["window"] + [f"predicted_{t}" for t in tasks] + [
         f"p_{t}_{n}" for t in tasks for n in result["probabilities"][t]]
@@ -122,6 +127,8 @@ def write_predictions(result: dict, path) -> Path:
 @hydra.main(config_path="../conf", config_name="predict", version_base="1.3")
 @exit_on_parameter_error
 def main(cfg: DictConfig) -> None:
+    if cfg.get("out"):  # before the model runs: a typo costs no time
+        _check_out(cfg.out)
     r = predict_recording(cfg.checkpoint, cfg.input, cfg.sample_rate, cfg.rpm, cfg.variable)
     tasks = [t for t in r["per_window"] if t != "fault_size"]
     for i in range(r["windows"]):
