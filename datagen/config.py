@@ -229,6 +229,11 @@ def validate(cfg) -> None:
         raise ParameterError(
             f"window_samples ({cfg.window_samples}) must not exceed the simulated record "
             f"record_duration x sample_rate = {record} samples")
+    if cfg.windows_per_instance > 1 and cfg.window_samples == record:
+        raise ParameterError(
+            f"windows_per_instance={cfg.windows_per_instance} windows of the whole record "
+            f"({record} samples) would be copies of one another: use windows_per_instance=1 "
+            "or a longer record_duration")
     unknown = set(cfg.channels) - {"housing_acceleration", "dte", "mesh_force", "pinion_angle"}
     if unknown or not cfg.channels or len(set(cfg.channels)) != len(cfg.channels):
         raise ParameterError(f"channels must be a non-empty subset of housing_acceleration, dte,"

@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import warnings
 from typing import Sequence
 
 import numpy as np
@@ -30,7 +31,7 @@ import numpy as np
 from ._chebyshev import barycentric_matrix, lobatto
 from ._validation import ParameterError, check_choice, check_integer, check_positive
 from .body import BodyCouplingModel, body_compliance, sainsot_coefficients
-from .faults import Crack, faults_from_list
+from .faults import Crack, FaultWarning, faults_from_list
 from .faulty_tooth import FaultyTooth, validate_fault
 from .geometry import GearPair
 from .hertz import HERTZ_LAWS, hertz_deflection, hertz_stiffness_constant
@@ -374,6 +375,10 @@ def _prepare_faults(pair: GearPair, faults, slices):
         except ParameterError as exc:
             raise ParameterError(f"faults[{i}] ({type(f).__name__.lower()} on {f.member} tooth "
                                  f"{f.tooth}): {exc}") from None
+        if any(_fault_key(g) == _fault_key(f) for g in by_tooth.get((f.member, f.tooth), ())):
+            warnings.warn(f"faults[{i}] repeats an earlier fault on the {f.member} tooth "
+                          f"{f.tooth}: it changes nothing (a fault removes its material once)",
+                          FaultWarning, stacklevel=3)
         by_tooth.setdefault((f.member, f.tooth), []).append(f)
     by_tooth = {k: v for k, v in by_tooth.items() if not all(f.is_null for f in v)}
     varies = any(isinstance(f, Crack) and not f.is_null and f.varies_across_face

@@ -187,6 +187,7 @@ def test_interrupted_run_resumes_to_the_same_data(tmp_path, sig):
     ("operating.speed_rpm=[1e-5,1e-5]", "operating.speed_rpm: min must be >= 1"),
     ("+domain.exclude.snr_db=[0,100]", "covers the whole range"),
     ("domain.snr_db=[20,20] +domain.exclude.snr_db=[15,25]", "covers the whole range"),
+    ("window_samples=2000 record_duration=0.1", "would be copies of one another"),
     ("scenario.crack_depth=[[0.3e-3,0.8e-3],[0.8e-3,1.5e-3],[3.5e-3,6e-3]]",
      "scenario.crack_depth (level 3, largest, on the pinion): crack depth must be <"),
 ])

@@ -329,3 +329,12 @@ def test_faults_and_angles_of_the_wrong_type_are_named():
         pair.pinion.replace(teth=3)
     with pytest.raises(ParameterError, match="GearPair.replace: unknown field"):
         pair.replace(pinon=pair.pinion)
+
+
+def test_a_repeated_fault_warns_and_changes_nothing():
+    pair = gearsim.preset("seed_dynamics")
+    c = Crack("pinion", 0, depth=1e-3)
+    once = gearsim.mesh_stiffness(pair, faults=[c], points_per_mesh=8)
+    with pytest.warns(FaultWarning, match="repeats an earlier fault on the pinion tooth 0"):
+        twice = gearsim.mesh_stiffness(pair, faults=[c, c], points_per_mesh=8)
+    assert np.array_equal(once.stiffness, twice.stiffness)
