@@ -942,6 +942,7 @@ def test_training_config_values_are_checked(dataset, tmp_path, override, words):
 def test_a_wav_with_a_metadata_chunk_is_read(tmp_path):
     # a Broadcast WAV's 'bext' chunk, which scipy skips with a warning, is no reason to refuse
     import struct
+    import warnings
 
     from scipy.io import wavfile
 
@@ -954,7 +955,9 @@ def test_a_wav_with_a_metadata_chunk_is_read(tmp_path):
     body = raw[12:fmt_end] + extra + raw[fmt_end:]
     (tmp_path / "bext.wav").write_bytes(b"RIFF" + struct.pack("<I", 4 + len(body)) + b"WAVE"
                                         + body)
-    y, rate = read_recording(tmp_path / "bext.wav")
+    with warnings.catch_warnings():  # scipy says it skips the chunk: a warning, not an error
+        warnings.simplefilter("ignore")
+        y, rate = read_recording(tmp_path / "bext.wav")
     assert rate == 20000.0 and np.array_equal(y[0], x.astype(np.float64))
     (tmp_path / "cut.wav").write_bytes(raw[:len(raw) // 2])  # a truncated one is refused
     with pytest.raises(ParameterError, match="cut.wav: cannot read"):
