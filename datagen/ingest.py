@@ -22,7 +22,7 @@ import numpy as np
 
 import gearsim
 from gearsim import ParameterError
-from gearsim._validation import check_integer, check_positive
+from gearsim._validation import check_integer, check_output_file, check_positive
 
 from .config import FAULT_TYPES, LOCATIONS, SPLITS
 from .recordings import cut_windows, read_recording
@@ -63,15 +63,6 @@ def _read_labels(labels: Path) -> list:
     return rows
 
 
-def _check_output(out: Path, overwrite: bool) -> None:
-    if out.is_dir():
-        raise ParameterError(f"--out {out} is a directory; give a file name")
-    if not out.parent.is_dir():
-        raise ParameterError(f"--out {out}: no such directory {out.parent}")
-    if out.exists() and not overwrite:
-        raise ParameterError(f"--out {out} exists; pass --overwrite to replace it")
-
-
 def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None = None,
            channel_name: str = "housing_acceleration", overwrite: bool = False) -> dict:
     """Write the dataset; return counts. Nothing is left under ``out`` on error.
@@ -84,8 +75,9 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
     sample_rate = check_positive("sample_rate", sample_rate)
     window = check_integer("window", window, minimum=1)
     hop = None if hop is None else check_integer("hop", hop, minimum=1)
-    out = Path(out)
-    _check_output(out, overwrite)
+    out = check_output_file("--out", out)
+    if out.exists() and not overwrite:
+        raise ParameterError(f"--out {out} exists; pass --overwrite to replace it")
     labels = Path(labels)
     rows = _read_labels(labels)
     sig, lab, speeds = [], {k: [] for k in ("fault_type", "severity", "location", "split",

@@ -11,7 +11,8 @@ import math
 import numbers
 
 __all__ = ["ParameterError", "ValidityWarning", "check_finite", "check_positive",
-           "check_nonnegative", "check_range", "check_integer", "check_choice"]
+           "check_nonnegative", "check_range", "check_integer", "check_choice",
+           "check_output_file"]
 
 
 class ParameterError(ValueError):
@@ -87,3 +88,15 @@ def check_choice(name: str, value, choices) -> str:
         raise ParameterError(
             f"{name} must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
     return value
+
+
+def check_output_file(name: str, path):
+    """Return ``path`` as a Path, raising unless it names a file in an existing folder (checked
+    before a computation, so that a typo in an output path costs no time)."""
+    from pathlib import Path
+    path = Path(path)
+    if path.is_dir():
+        raise ParameterError(f"{name} {path} is a directory; give a file name")
+    if not path.parent.is_dir():
+        raise ParameterError(f"{name} {path}: no such directory {path.parent}")
+    return path

@@ -135,14 +135,11 @@ def _check_output_paths(files=(), plot=None) -> None:
     """Output files whose folder exists and a plot whose format matplotlib writes: checked
     before the computation, so a typo costs no time and leaves no partial set of outputs."""
     from pathlib import Path
+
+    from ._validation import check_output_file
     for option, path in [*files, ("--plot", plot)]:
-        if path is None:
-            continue
-        folder = Path(path).parent
-        if not folder.is_dir():
-            raise ParameterError(f"{option} {path}: no such directory {folder}")
-        if Path(path).is_dir():
-            raise ParameterError(f"{option} {path} is a directory; give a file name")
+        if path is not None:
+            check_output_file(option, path)
     if plot is not None:
         from matplotlib.backend_bases import FigureCanvasBase
         ext = Path(plot).suffix.lower().lstrip(".")

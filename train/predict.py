@@ -20,7 +20,7 @@ from omegaconf import DictConfig
 
 from datagen.recordings import cut_windows, read_recording
 from gearsim import ParameterError
-from gearsim._validation import check_positive
+from gearsim._validation import check_output_file, check_positive
 from gearsim.cli import exit_on_parameter_error
 
 from .engine import fault_sizes_in_si, load_checkpoint
@@ -88,19 +88,10 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
     return result
 
 
-def _check_out(path) -> Path:
-    path = Path(path)
-    if path.is_dir():
-        raise ParameterError(f"out={path} is a directory; give a file name")
-    if not path.parent.is_dir():
-        raise ParameterError(f"out={path}: no such directory {path.parent}")
-    return path
-
-
 def write_predictions(result: dict, path) -> Path:
     """Every window's predictions and class probabilities of :func:`predict_recording` as a
     CSV file (one row per window; written under a temporary name and renamed)."""
-    path = _check_out(path)
+    path = check_output_file("out", path)
     tasks = list(result["probabilities"])
     header = ["window"] + [f"predicted_{t}" for t in tasks] + [
         f"p_{t}_{n}" for t in tasks for n in result["probabilities"][t]]
@@ -128,7 +119,7 @@ def write_predictions(result: dict, path) -> Path:
 @exit_on_parameter_error
 def main(cfg: DictConfig) -> None:
     if cfg.get("out"):  # before the model runs: a typo costs no time
-        _check_out(cfg.out)
+        check_output_file("out", cfg.out)
     r = predict_recording(cfg.checkpoint, cfg.input, cfg.sample_rate, cfg.rpm, cfg.variable)
     tasks = [t for t in r["per_window"] if t != "fault_size"]
     for i in range(r["windows"]):
