@@ -52,7 +52,7 @@ import numpy as np
 
 from ._validation import (ParameterError, check_finite, check_integer, check_nonnegative,
                           check_positive, check_range)
-from .faults import Crack, Spall
+from .faults import faults_from_list
 from .geometry import GearPair
 from ._chebyshev import barycentric, lobatto
 from .mesh import mesh_stiffness
@@ -620,11 +620,6 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
 def _checked_faults(pair: GearPair, faults, where: str) -> tuple:
     """A configuration's faults as fault objects, each on a tooth its member has (before any
     tooth shift of :func:`_normalised_faults`, so errors name the teeth as given)."""
-    from .faults import faults_from_list
-    if isinstance(faults, (str, bytes, dict)) or (
-            faults is not None and not isinstance(faults, (Sequence, Crack, Spall))):
-        raise ParameterError(f"{where}.faults must be a list of faults, got "
-                             f"{type(faults).__name__}")
     try:
         faults = faults_from_list(faults)
     except ParameterError as exc:
@@ -1069,8 +1064,7 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     for b, faults in enumerate(faults_list):
         if not faults:
             continue
-        from .faults import faults_from_list
-        faults, shift = _normalised_faults(faults_from_list(faults))
+        faults, shift = _normalised_faults(faults)  # fault objects (_checked_faults)
         try:
             hash(faults)
         except TypeError:  # a fault given by an array or a function: not cached
