@@ -170,7 +170,7 @@ def _probabilities(name, p, keys=None):
 def _check_fault_ranges(cfg, pair) -> None:
     """The largest crack and spall of every severity level on both members fit the tooth
     (``gearsim.faulty_tooth.validate_fault``), so that no shard fails late on a draw."""
-    from gearsim import Crack, ParameterError as _PE, Spall
+    from gearsim import Crack, Spall
     from gearsim.faulty_tooth import validate_fault
 
     sc = cfg.scenario
@@ -190,7 +190,7 @@ def _check_fault_ranges(cfg, pair) -> None:
             for name, fault in cases:
                 try:
                     validate_fault(member, fault, member_name, active)
-                except _PE as exc:
+                except ParameterError as exc:
                     raise ParameterError(f"scenario.{name} (level {level + 1}, largest, on the "
                                          f"{member_name}): {exc}") from None
 

@@ -33,7 +33,7 @@ def instance_rng(seed: int, index: int) -> np.random.Generator:
 
 def _uniform(rng, r, exclude=None):
     lo, hi = float(r[0]), float(r[1])
-    if exclude is None:
+    if exclude is None or hi == lo:  # a fixed value outside the exclusion (config.validate)
         return lo if hi == lo else float(rng.uniform(lo, hi))
     a, b = float(exclude[0]), float(exclude[1])
     pieces = [(lo, min(hi, a)), (max(lo, b), hi)]

@@ -197,6 +197,13 @@ def test_invalid_config_is_a_clear_error_and_writes_nothing(tmp_path, override, 
     assert not (tmp_path / "d.h5").exists()
 
 
+def test_a_fixed_value_beside_an_exclusion_is_drawn(tmp_path):
+    from datagen.sampling import _uniform
+    rng = np.random.default_rng(0)
+    assert _uniform(rng, [1.0, 1.0], [2.0, 3.0]) == 1.0
+    assert 3.0 <= _uniform(rng, [0.0, 4.0], [0.0, 3.0]) <= 4.0
+
+
 def test_a_parts_folder_without_shards_does_not_block_a_run(tmp_path):
     # a run that stopped before its first shard (another config) leaves only its marker
     parts = tmp_path / "d.h5.parts"
