@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from gearsim import ParameterError
+from gearsim._validation import check_integer
 
 __all__ = ["read_recording", "cut_windows", "FORMATS"]
 
@@ -29,7 +31,6 @@ def read_recording(path, variable: str | None = None) -> tuple[np.ndarray, float
     if not path.exists():
         raise ParameterError(f"input {path}: no such file")
     rate = None
-    import warnings
     try:
         with warnings.catch_warnings():
             # a truncated WAV or a complex array is refused, not read with a warning (other
@@ -106,9 +107,7 @@ def _read_mat_v73(path: Path) -> dict:
 def cut_windows(x: np.ndarray, window: int, hop: int | None = None) -> np.ndarray:
     """Cut (channels, n) into (windows, channels, window) with hop ``hop`` (default: window)."""
     hop = window if hop is None else hop
-    for name, value in (("window", window), ("hop", hop)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ParameterError(f"{name} must be an integer >= 1 (samples), got {value!r}")
+    window, hop = check_integer("window", window, minimum=1), check_integer("hop", hop, minimum=1)
     n = x.shape[1]
     if n < window:
         raise ParameterError(f"recording of {n} samples is shorter than one window of "

@@ -45,6 +45,14 @@ def split_indices(path, split: str) -> np.ndarray:
     return idx
 
 
+def read_window(signals, j: int, path) -> np.ndarray:
+    """Window ``j`` of an open ``/signals``; a damaged chunk is a DatasetError naming the file."""
+    try:
+        return signals[j]
+    except (OSError, RuntimeError) as exc:
+        raise DatasetError(f"{path}: window {j} of /signals cannot be read ({exc})") from None
+
+
 def channel_statistics(path, indices) -> tuple[np.ndarray, np.ndarray]:
     """Mean and standard deviation per channel over the given windows (float64)."""
     import h5py
@@ -55,11 +63,7 @@ def channel_statistics(path, indices) -> tuple[np.ndarray, np.ndarray]:
         total2 = np.zeros(sig.shape[1])
         n = 0
         for i in np.sort(indices):
-            try:
-                x = sig[int(i)].astype(np.float64)
-            except (OSError, RuntimeError) as exc:  # a damaged chunk inside the file
-                raise DatasetError(f"{path}: window {int(i)} of /signals cannot be read "
-                                   f"({exc})") from None
+            x = read_window(sig, int(i), path).astype(np.float64)
             total += x.sum(axis=1)
             total2 += (x ** 2).sum(axis=1)
             n += x.shape[1]
@@ -203,13 +207,7 @@ class GearWindows(Dataset):
         return self._file["signals"]
 
     def __getitem__(self, i):
-        j = int(self.indices[i])
-        try:
-            x = self._signals()[j]
-        except (OSError, RuntimeError) as exc:  # a damaged chunk inside the file
-            raise DatasetError(f"{self.path}: window {j} of /signals cannot be read "
-                               f"({exc})") from None
-        x = (x - self.mean) / self.std
+        x = (read_window(self._signals(), int(self.indices[i]), self.path) - self.mean) / self.std
         if self.augment:
             rng = np.random.default_rng([self.seed, self.epoch, int(i)])
             free = ~self.fixed[:, None]
