@@ -34,7 +34,8 @@ from gearsim.dynamics import simulate_batch
 
 from .config import validate
 from .sampling import build_pair, grid_speed_range, sample_instance, speed_bands
-from .schema import CLASS_NAMES, FORMAT_NAME, SCHEMA_VERSION, DatasetError
+from .schema import (CLASS_NAMES, FORMAT_NAME, LIBVER, SCHEMA_VERSION, DatasetError,
+                     create_dataset, write_attributes_digest)
 
 __all__ = ["run", "generate_shard", "compute_shard", "write_shard", "config_hash"]
 
@@ -206,14 +207,13 @@ def write_shard(cfg, shard: int, data: dict, parts: Path) -> Path:
     tag = f"{socket.gethostname()}-{os.getpid()}"
     tmp = parts / f".shard_{shard:05d}.h5.tmp{tag}"
     try:
-        with h5py.File(tmp, "w") as f:
-            f.create_dataset("signals", data=data["signals"])
+        with h5py.File(tmp, "w", libver=LIBVER) as f:
+            create_dataset(f, "signals", data["signals"])
             for key, v in data["labels"].items():
-                f.create_dataset(f"labels/{key}", data=v)
+                create_dataset(f, f"labels/{key}", v)
             for key, v in data["instances"].items():
-                f.create_dataset(f"instances/{key}", data=v)
-            f.create_dataset("instances/faults", data=np.array(data["faults"], dtype=object),
-                             dtype=h5py.string_dtype())
+                create_dataset(f, f"instances/{key}", v)
+            create_dataset(f, "instances/faults", np.array(data["faults"], dtype=object))
             f.attrs["config_hash"] = config_hash(cfg)
             f.attrs["shard"] = shard
         _fsync_replace(tmp, final)
@@ -305,10 +305,10 @@ def _assemble(cfg, parts: Path, n_shards: int, out: Path):
     W, S, C = cfg.windows_per_instance, cfg.window_samples, len(cfg.channels)
     n_windows = cfg.n_instances * W
     try:
-        with h5py.File(tmp, "w") as f:
-            sig = f.create_dataset("signals", shape=(n_windows, C, S), dtype=np.float32,
-                                   chunks=(1, C, S), compression="gzip", compression_opts=4,
-                                   shuffle=True)
+        with h5py.File(tmp, "w", libver=LIBVER) as f:
+            sig = create_dataset(f, "signals", shape=(n_windows, C, S), dtype=np.float32,
+                                 chunks=(1, C, S), compression="gzip", compression_opts=4,
+                                 shuffle=True)
             row, tables = 0, {}
             label_parts = {k: [] for k in ("fault_type", "severity", "location", "split",
                                            "instance_id")}
@@ -327,15 +327,11 @@ def _assemble(cfg, parts: Path, n_shards: int, out: Path):
             if row != n_windows:
                 raise DatasetError(f"assembled {row} windows, expected {n_windows}")
             for k, v in label_parts.items():
-                d = f.create_dataset(f"labels/{k}", data=np.concatenate(v))
+                d = create_dataset(f, f"labels/{k}", np.concatenate(v))
                 if k in CLASS_NAMES:
                     d.attrs["class_names"] = list(CLASS_NAMES[k])
             for k, v in tables.items():
-                if k == "faults":
-                    f.create_dataset("instances/faults", data=np.concatenate(v).astype(object),
-                                     dtype=h5py.string_dtype())
-                else:
-                    f.create_dataset(f"instances/{k}", data=np.concatenate(v))
+                create_dataset(f, f"instances/{k}", np.concatenate(v))
             f.attrs["format"] = FORMAT_NAME
             f.attrs["schema_version"] = SCHEMA_VERSION
             f.attrs["package_version"] = gearsim.__version__
@@ -346,6 +342,7 @@ def _assemble(cfg, parts: Path, n_shards: int, out: Path):
             f.attrs["channel_names"] = list(cfg.channels)
             f.attrs["channel_units"] = [UNITS[c] for c in cfg.channels]
             f.attrs["domain"] = str(cfg.domain.name)
+            write_attributes_digest(f)
         _fsync_replace(tmp, out)
     except BaseException:
         tmp.unlink(missing_ok=True)

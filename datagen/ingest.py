@@ -26,7 +26,8 @@ from gearsim._validation import check_integer, check_output_file, check_positive
 
 from .config import FAULT_TYPES, LOCATIONS, SPLITS
 from .recordings import cut_windows, read_recording
-from .schema import CLASS_NAMES, FORMAT_NAME, SCHEMA_VERSION
+from .schema import (CLASS_NAMES, FORMAT_NAME, LIBVER, SCHEMA_VERSION, create_dataset,
+                     write_attributes_digest)
 
 __all__ = ["ingest", "main"]
 
@@ -122,23 +123,23 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
         speeds.append(rpm if rpm else np.nan)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
     try:
-        with h5py.File(tmp, "w") as f:
-            f.create_dataset("signals", data=np.concatenate(sig), chunks=(1, n_channels, window),
-                             compression="gzip", compression_opts=4)
+        with h5py.File(tmp, "w", libver=LIBVER) as f:
+            create_dataset(f, "signals", np.concatenate(sig), chunks=(1, n_channels, window),
+                           compression="gzip", compression_opts=4)
             for k, v in lab.items():
-                d = f.create_dataset(f"labels/{k}", data=np.concatenate(v))
+                d = create_dataset(f, f"labels/{k}", np.concatenate(v))
                 if k in CLASS_NAMES:
                     d.attrs["class_names"] = list(CLASS_NAMES[k])
-            f.create_dataset("instances/instance_id", data=np.arange(len(rows)))
-            f.create_dataset("instances/speed_rpm", data=np.array(speeds))
-            f.create_dataset("instances/file", data=[r["file"] for r in rows],
-                             dtype=h5py.string_dtype())
+            create_dataset(f, "instances/instance_id", np.arange(len(rows)))
+            create_dataset(f, "instances/speed_rpm", np.array(speeds))
+            create_dataset(f, "instances/file", np.array([r["file"] for r in rows], dtype=object))
             f.attrs.update({"format": FORMAT_NAME, "schema_version": SCHEMA_VERSION,
                             "package_version": gearsim.__version__, "sample_rate": sample_rate,
                             "channel_names": [channel_name] * n_channels if n_channels == 1
                             else [f"{channel_name}_{c}" for c in range(n_channels)],
                             "channel_units": ["m/s^2"] * n_channels, "domain": "recorded",
                             "config": f"ingested from {labels}"})
+            write_attributes_digest(f)
         os.replace(tmp, out)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -9,7 +9,7 @@ import numpy as np
 
 from gearsim import ParameterError
 
-from .schema import CLASS_NAMES, check_dataset
+from .schema import CLASS_NAMES, check_dataset, read_window
 
 __all__ = ["summarise", "plot_examples", "main"]
 
@@ -53,7 +53,7 @@ def plot_examples(path, figure_path):
             ax0.set_title(f"{names[c]}: {idx.size} windows", fontsize=9)
             if idx.size == 0:
                 continue
-            x = f["signals"][int(idx[0]), 0]
+            x = read_window(f["signals"], int(idx[0]), path)[0]
             t = np.arange(x.size) / fs
             ax0.plot(t, x, lw=0.5)
             fr, a = amplitude_spectrum(x, fs, zero_pad=2)

@@ -2,6 +2,19 @@
 
 Readers call :func:`check_dataset` (or :func:`open_dataset`), which raises
 :class:`DatasetError` naming the HDF5 path for a foreign, corrupt or incomplete file.
+
+Integrity: every file the package writes (:data:`LIBVER`, :func:`create_dataset`,
+:func:`write_attributes_digest`) carries checksums on all its bytes that hold information:
+the HDF5 1.10 formats checksum the metadata (superblock, object headers, chunk indexes),
+every dataset has a Fletcher-32 checksum per chunk (text as fixed-length UTF-8, which the
+filter takes), and the attributes, whose text lies in HDF5's global heap without a
+checksum, have their SHA-256 digest in the dataset ``/attributes_sha256``.
+A flipped bit (any single-bit error, and almost every longer one) is then an error when the
+part that holds it is read, not a wrong value:
+:func:`check_dataset` reads the metadata and every table except ``/signals``, and
+:func:`read_window` turns a damaged chunk of ``/signals`` into a :class:`DatasetError`.
+Files written before (no chunk checksums) are still read; for them a flipped bit in an
+uncompressed table can pass unseen.
 """
 
 from __future__ import annotations
@@ -15,7 +28,8 @@ from gearsim import ParameterError
 from .config import FAULT_TYPES, LOCATIONS, SPLITS
 
 __all__ = ["SCHEMA_VERSION", "FORMAT_NAME", "DatasetError", "check_dataset", "open_dataset",
-           "LABELS", "CLASS_NAMES"]
+           "read_window", "create_dataset", "attributes_digest", "write_attributes_digest",
+           "LIBVER", "LABELS", "CLASS_NAMES"]
 
 SCHEMA_VERSION = 1
 FORMAT_NAME = "gearsim-dataset"
@@ -24,8 +38,72 @@ CLASS_NAMES = {"fault_type": FAULT_TYPES, "severity": ("0", "1", "2", "3"),
                "location": LOCATIONS, "split": SPLITS}
 
 
+#: ``h5py.File(..., libver=LIBVER)`` for every file written: the 1.10 file formats, whose
+#: metadata is checksummed (readable by HDF5 1.10 and later)
+LIBVER = ("v110", "v110")
+
+
 class DatasetError(ParameterError):
     """A file is not a valid gearsim dataset (foreign, corrupt, truncated or of another version)."""
+
+
+def create_dataset(group, name, data=None, **kwargs):
+    """``group.create_dataset`` with a Fletcher-32 checksum on every chunk.
+
+    Text (an object or str array) is stored as fixed-length UTF-8 bytes, since HDF5 cannot
+    filter variable-length data; readers get ``bytes`` either way and decode them.
+    """
+    if data is not None:
+        data = np.asarray(data)
+        if data.dtype.kind in "OU":
+            enc = [str(v.decode() if isinstance(v, bytes) else v).encode() for v in data.ravel()]
+            width = max((len(b) for b in enc), default=1) or 1
+            data = np.array(enc, dtype=f"S{width}").reshape(data.shape)
+    return group.create_dataset(name, data=data, fletcher32=True, **kwargs)
+
+
+DIGEST = "attributes_sha256"
+
+
+def _plain(value):
+    """An attribute's value as JSON-able Python (bytes as hex, floats by repr: exact)."""
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return _plain(value.item())
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, bytes):
+        return "0x" + value.hex()
+    if isinstance(value, float):
+        return repr(value)
+    return value
+
+
+def attributes_digest(f) -> str:
+    """SHA-256 (hex) of every attribute of every object of an open file, as read back."""
+    import hashlib
+    import json
+
+    objects = [("/", f)]
+    f.visititems(lambda name, obj: objects.append((name, obj)) if name != DIGEST else None)
+    items = [[name, key, _plain(obj.attrs[key])] for name, obj in objects
+             for key in sorted(obj.attrs)]
+    return hashlib.sha256(json.dumps(items, sort_keys=True).encode()).hexdigest()
+
+
+def write_attributes_digest(f) -> None:
+    """Store :func:`attributes_digest` as ``/attributes_sha256``; the last write of a file."""
+    create_dataset(f, DIGEST, np.array([attributes_digest(f).encode()]))
+
+
+def read_window(signals, j: int, path) -> np.ndarray:
+    """Window ``j`` of an open ``/signals`` (channels, samples); a damaged chunk (its
+    checksum or its compression fails) is a :class:`DatasetError` naming the file."""
+    try:
+        return signals[j]
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise DatasetError(f"{path}: window {j} of /signals cannot be read ({exc})") from None
 
 
 def open_dataset(path):
@@ -36,7 +114,12 @@ def open_dataset(path):
 
 
 def check_dataset(path) -> dict:
-    """Validate the file against the schema; return a summary dict (counts, attributes)."""
+    """Validate the file against the schema; return a summary dict (counts, attributes).
+
+    Reads every attribute and every dataset except ``/signals`` (of which the first and last
+    window), so that a damaged or truncated file fails here, as a :class:`DatasetError`,
+    rather than later in a reader.
+    """
     import h5py
 
     if not os.path.exists(path):
@@ -45,69 +128,99 @@ def check_dataset(path) -> dict:
         f = h5py.File(path, "r")
     except OSError as exc:
         raise DatasetError(f"{path}: not a readable HDF5 file ({exc})") from None
-    with f:
-        fmt = f.attrs.get("format")
-        if fmt != FORMAT_NAME:
-            raise DatasetError(f"{path}: attribute /format is {fmt!r}, not {FORMAT_NAME!r} "
-                               "(a foreign HDF5 file)")
-        try:
-            version = int(f.attrs.get("schema_version", -1))
-        except (TypeError, ValueError):
-            version = f.attrs.get("schema_version")
-        if version != SCHEMA_VERSION:
-            raise DatasetError(f"{path}: /schema_version is {version}, this reader reads "
-                               f"{SCHEMA_VERSION}")
-        if "signals" not in f:
-            raise DatasetError(f"{path}: missing dataset /signals")
-        sig = f["signals"]
-        if not isinstance(sig, h5py.Dataset) or sig.ndim != 3 or sig.dtype != np.float32:
-            raise DatasetError(f"{path}: /signals must be float32 (N, channels, samples), got "
-                               + (f"{sig.dtype} {sig.shape}" if isinstance(sig, h5py.Dataset)
+    try:
+        with f:
+            return _check_open(f, path, h5py)
+    except DatasetError:
+        raise
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError, UnicodeDecodeError) as exc:
+        raise DatasetError(f"{path}: damaged HDF5 file ({type(exc).__name__}: {exc})") from None
+
+
+def _read_everything_but_signals(f, path, h5py):
+    """Read all attributes and all datasets but /signals: each checksum is verified on read."""
+    def visit(name, obj):
+        for key in obj.attrs:
+            obj.attrs[key]
+        if isinstance(obj, h5py.Dataset) and name != "signals":
+            obj[()]
+    for key in f.attrs:
+        f.attrs[key]
+    f.visititems(visit)
+    if DIGEST in f and f[DIGEST][()].tolist() != [attributes_digest(f).encode()]:
+        raise DatasetError(f"{path}: damaged HDF5 file (its attributes do not match their "
+                           f"SHA-256 digest in /{DIGEST})")
+
+
+def _check_open(f, path, h5py) -> dict:
+    """The checks of :func:`check_dataset` on the open file."""
+    fmt = f.attrs.get("format")
+    if fmt != FORMAT_NAME:
+        raise DatasetError(f"{path}: attribute /format is {fmt!r}, not {FORMAT_NAME!r} "
+                           "(a foreign HDF5 file)")
+    try:
+        version = int(f.attrs.get("schema_version", -1))
+    except (TypeError, ValueError):
+        version = f.attrs.get("schema_version")
+    if version != SCHEMA_VERSION:
+        raise DatasetError(f"{path}: /schema_version is {version}, this reader reads "
+                           f"{SCHEMA_VERSION}")
+    if "signals" not in f:
+        raise DatasetError(f"{path}: missing dataset /signals")
+    sig = f["signals"]
+    if not isinstance(sig, h5py.Dataset) or sig.ndim != 3 or sig.dtype != np.float32:
+        raise DatasetError(f"{path}: /signals must be float32 (N, channels, samples), got "
+                           + (f"{sig.dtype} {sig.shape}" if isinstance(sig, h5py.Dataset)
+                              else "a group"))
+    n = sig.shape[0]
+    for name in LABELS:
+        key = f"labels/{name}"
+        if key not in f:
+            raise DatasetError(f"{path}: missing dataset /{key}")
+        if not isinstance(f[key], h5py.Dataset) or not np.issubdtype(f[key].dtype,
+                                                                      np.integer):
+            raise DatasetError(f"{path}: /{key} must be a dataset of integer codes")
+        if f[key].shape != (n,):
+            raise DatasetError(f"{path}: /{key} has shape {f[key].shape}, expected ({n},)")
+    raw = f.attrs.get("channel_names", [])
+    if np.ndim(raw) != 1:
+        raise DatasetError(f"{path}: /channel_names must be a list of names, got {raw!r}")
+    names = [s.decode() if isinstance(s, bytes) else str(s) for s in raw]
+    if len(names) != sig.shape[1]:
+        raise DatasetError(f"{path}: /channel_names lists {len(names)} channels, /signals "
+                           f"has {sig.shape[1]}")
+    if n:  # touch the first and last chunk: a truncated file fails here
+        read_window(sig, 0, path)
+        read_window(sig, n - 1, path)
+    _read_everything_but_signals(f, path, h5py)
+    if "instances" not in f or "instance_id" not in f["instances"]:
+        raise DatasetError(f"{path}: missing /instances/instance_id")
+    n_instances = f["instances/instance_id"].shape[0]
+    for key, table in f["instances"].items():
+        if not isinstance(table, h5py.Dataset) or table.ndim < 1 or table.shape[0] != n_instances:
+            raise DatasetError(f"{path}: /instances/{key} must hold one row per instance "
+                               f"({n_instances}), got "
+                               + (str(table.shape) if isinstance(table, h5py.Dataset)
                                   else "a group"))
-        n = sig.shape[0]
-        for name in LABELS:
-            key = f"labels/{name}"
-            if key not in f:
-                raise DatasetError(f"{path}: missing dataset /{key}")
-            if not isinstance(f[key], h5py.Dataset) or not np.issubdtype(f[key].dtype,
-                                                                          np.integer):
-                raise DatasetError(f"{path}: /{key} must be a dataset of integer codes")
-            if f[key].shape != (n,):
-                raise DatasetError(f"{path}: /{key} has shape {f[key].shape}, expected ({n},)")
-        raw = f.attrs.get("channel_names", [])
-        if np.ndim(raw) != 1:
-            raise DatasetError(f"{path}: /channel_names must be a list of names, got {raw!r}")
-        names = [s.decode() if isinstance(s, bytes) else str(s) for s in raw]
-        if len(names) != sig.shape[1]:
-            raise DatasetError(f"{path}: /channel_names lists {len(names)} channels, /signals "
-                               f"has {sig.shape[1]}")
-        try:  # touch the first and last chunk: a truncated file fails here
-            if n:
-                sig[0]
-                sig[n - 1]
-        except (OSError, RuntimeError) as exc:
-            raise DatasetError(f"{path}: /signals cannot be read ({exc})") from None
-        if "instances" not in f or "instance_id" not in f["instances"]:
-            raise DatasetError(f"{path}: missing /instances/instance_id")
-        for name, classes in CLASS_NAMES.items():  # codes inside the schema's classes
-            d = f[f"labels/{name}"]
-            stored = d.attrs.get("class_names")
-            if stored is not None and [c.decode() if isinstance(c, bytes) else str(c)
-                                       for c in stored] != list(classes):
-                raise DatasetError(f"{path}: /labels/{name} has the classes {list(stored)}, "
-                                   f"the schema {list(classes)}")
-            codes = d[()]
-            if codes.size and (codes.min() < 0 or codes.max() >= len(classes)):
-                raise DatasetError(f"{path}: /labels/{name} holds codes {int(codes.min())} to "
-                                   f"{int(codes.max())}; the schema's are 0 to "
-                                   f"{len(classes) - 1} ({', '.join(classes)})")
-        try:
-            rate = float(f.attrs["sample_rate"])
-        except (KeyError, TypeError, ValueError):
-            raise DatasetError(f"{path}: /sample_rate must be a number of Hz, got "
-                               f"{f.attrs.get('sample_rate')!r}") from None
-        if not (np.isfinite(rate) and rate > 0):
-            raise DatasetError(f"{path}: /sample_rate must be > 0 Hz, got {rate!r}")
-        return {"windows": n, "channels": names, "samples": sig.shape[2],
-                "sample_rate": rate,
-                "instances": int(f["instances/instance_id"].shape[0])}
+    for name, classes in CLASS_NAMES.items():  # codes inside the schema's classes
+        d = f[f"labels/{name}"]
+        stored = d.attrs.get("class_names")
+        if stored is not None and [c.decode() if isinstance(c, bytes) else str(c)
+                                   for c in stored] != list(classes):
+            raise DatasetError(f"{path}: /labels/{name} has the classes {list(stored)}, "
+                               f"the schema {list(classes)}")
+        codes = d[()]
+        if codes.size and (codes.min() < 0 or codes.max() >= len(classes)):
+            raise DatasetError(f"{path}: /labels/{name} holds codes {int(codes.min())} to "
+                               f"{int(codes.max())}; the schema's are 0 to "
+                               f"{len(classes) - 1} ({', '.join(classes)})")
+    try:
+        rate = float(f.attrs["sample_rate"])
+    except (KeyError, TypeError, ValueError):
+        raise DatasetError(f"{path}: /sample_rate must be a number of Hz, got "
+                           f"{f.attrs.get('sample_rate')!r}") from None
+    if not (np.isfinite(rate) and rate > 0):
+        raise DatasetError(f"{path}: /sample_rate must be > 0 Hz, got {rate!r}")
+    return {"windows": n, "channels": names, "samples": sig.shape[2],
+            "sample_rate": rate,
+            "instances": int(n_instances)}

@@ -253,6 +253,50 @@ def test_foreign_and_corrupt_files_are_refused(tmp_path):
         check_dataset(tmp_path / "cut.h5")
 
 
+def _flip_bit(src, dst, offset):
+    data = bytearray(Path(src).read_bytes())
+    data[offset] ^= 1
+    Path(dst).write_bytes(bytes(data))
+
+
+def _chunk_start(dataset, index=0):
+    return dataset.id.get_chunk_info(index).byte_offset
+
+
+def test_a_flipped_bit_is_an_error_never_a_wrong_value(tmp_path):
+    # every dataset carries a Fletcher-32 checksum per chunk and the metadata (the object
+    # headers holding the attributes) the 1.10 format's checksums: one flipped bit in a
+    # label code, an instance's speed, its fault list, the stored config or a window is an
+    # error, where the earlier files (no checksums) gave another value without a word
+    run(make_cfg(tmp_path))
+    path, bad = tmp_path / "d.h5", tmp_path / "bad.h5"
+    with h5py.File(path, "r") as f:
+        names = []
+        f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
+        assert "instances/faults" in names and all(f[n].fletcher32 for n in names)
+        places = {"label code": _chunk_start(f["labels/fault_type"]),
+                  "speed": _chunk_start(f["instances/speed_rpm"]) + 6,
+                  "fault list": _chunk_start(f["instances/faults"]) + 2,
+                  "window 3": _chunk_start(f["signals"], 3) + 40}
+    places["config attribute"] = path.read_bytes().index(b"n_instances: 6")
+    for what, offset in places.items():
+        _flip_bit(path, bad, offset)
+        if what == "window 3":  # the checker touches the first and last window only
+            check_dataset(bad)
+            from train.data import GearWindows
+            windows = GearWindows(bad, np.arange(6), np.zeros(1), np.ones(1))
+            windows[2]
+            with pytest.raises(DatasetError, match="window 3 of /signals cannot be read"):
+                windows[3]
+        else:
+            with pytest.raises(DatasetError, match="damaged|not a readable HDF5 file"):
+                check_dataset(bad)
+    # the last one, the stored config: its text is not in a checksummed block of HDF5's own
+    out = subprocess.run([sys.executable, "-m", "datagen.inspect", str(bad)],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 2 and "attributes do not match their SHA-256" in out.stderr
+
+
 def test_inspect_cli(tmp_path):
     run(make_cfg(tmp_path))
     out = subprocess.run([sys.executable, "-m", "datagen.inspect", str(tmp_path / "d.h5"),

@@ -12,7 +12,7 @@ from torch.utils.data import Dataset
 
 from omegaconf import DictConfig
 
-from datagen.schema import CLASS_NAMES, DatasetError, check_dataset
+from datagen.schema import CLASS_NAMES, DatasetError, check_dataset, read_window
 
 __all__ = ["GearWindows", "split_indices", "channel_statistics", "dataset_config",
            "fault_size_targets", "instance_column", "TASKS", "SIZE_TARGETS"]
@@ -43,14 +43,6 @@ def split_indices(path, split: str) -> np.ndarray:
     if idx.size == 0:
         raise DatasetError(f"{path}: split {split!r} is empty")
     return idx
-
-
-def read_window(signals, j: int, path) -> np.ndarray:
-    """Window ``j`` of an open ``/signals``; a damaged chunk is a DatasetError naming the file."""
-    try:
-        return signals[j]
-    except (OSError, RuntimeError) as exc:
-        raise DatasetError(f"{path}: window {j} of /signals cannot be read ({exc})") from None
 
 
 def channel_statistics(path, indices) -> tuple[np.ndarray, np.ndarray]:
