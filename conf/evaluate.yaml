@@ -5,6 +5,8 @@ data:
   path: ???
   split: all
 out_dir: null
+eval_turns: null   # tsa_cnn: logits averaged over this many equal turns of the averages
+                   # (null: the checkpoint's own model.eval_turns)
 hydra:
   run:
     dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}

@@ -602,6 +602,38 @@ def test_synchronous_averages_put_each_fault_on_its_own_shaft():
                             pinion_teeth="auto", gear_teeth=31)
 
 
+def test_turned_evaluation_does_not_depend_on_where_the_window_began():
+    # with eval_turns=k the logits are the mean over k equal turns of both averages, so a
+    # window that begins k-th of a revolution later (its averages turned by that much) gets
+    # the same prediction; without it the zero padding of the convolutions sees the shift
+    from train.models import SynchronousAverages
+    torch.manual_seed(0)
+    m = SynchronousAverages(2, {"fault_type": 4, "severity": 4},
+                            {"_target_": "train.models.WDCNN", "standardise": False},
+                            pinion_teeth=26, gear_teeth=31, pinion_revolutions=2,
+                            gear_revolutions=2, eval_turns=4).eval()
+    gen = torch.Generator().manual_seed(1)
+    averages = {"pinion": torch.randn(3, 1, 1040, generator=gen),
+                "gear": torch.randn(3, 1, 1240, generator=gen)}
+    turned = {"pinion": torch.roll(averages["pinion"], 1040 // 4, dims=-1),
+              "gear": torch.roll(averages["gear"], 1240 // 4, dims=-1)}
+    with torch.no_grad():
+        a, b = m(averages), m(turned)
+        torch.testing.assert_close(a["fault_type"], b["fault_type"], rtol=1e-5, atol=1e-5)
+        by_hand = []  # the mean of the untouched model's logits over the four turns
+        m.eval_turns = 1
+        for j in range(4):
+            by_hand.append(m({"pinion": torch.roll(averages["pinion"], -(j * 1040) // 4, -1),
+                              "gear": torch.roll(averages["gear"], -(j * 1240) // 4, -1)}))
+        torch.testing.assert_close(a["severity"],
+                                   torch.stack([o["severity"] for o in by_hand]).mean(0))
+        single = m(turned)["fault_type"] - m(averages)["fault_type"]
+    assert float(single.abs().max()) > 1e-4
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="eval_turns"):
+            m.eval_turns = bad
+
+
 def test_order_spectrum_model_trains_on_an_encoder_dataset(tmp_path):
     from _datasets import TINY_TRAINING, compose_datagen
     from datagen.generate import run as generate
@@ -907,6 +939,11 @@ def test_evaluate_refuses_a_dataset_or_checkpoint_that_does_not_fit(trained, dat
     shutil.copy(dataset, other)
     with h5py.File(other, "r+") as f:
         f.attrs["sample_rate"] = 40000.0
+    with pytest.raises(DatasetError, match="attributes do not match their SHA-256 digest"):
+        evaluate(trained, other, "test")  # an edit not signed reads as damage
+    from datagen.schema import write_attributes_digest
+    with h5py.File(other, "r+") as f:
+        write_attributes_digest(f)
     with pytest.raises(DatasetError, match="sampled at 40000 Hz, the checkpoint"):
         evaluate(trained, other, "test")
     codes = tmp_path / "codes.h5"
@@ -924,6 +961,8 @@ def test_evaluate_refuses_a_dataset_or_checkpoint_that_does_not_fit(trained, dat
     (tmp_path / "afile").write_text("")
     with pytest.raises(ParameterError, match="out_dir=.*afile is a file"):
         evaluate(trained, dataset, "test", out_dir=tmp_path / "afile")
+    with pytest.raises(ParameterError, match="eval_turns: only the synchronous-average"):
+        evaluate(trained, dataset, "test", eval_turns=4)  # trained is a cnn1d
 
 
 @pytest.mark.parametrize("override, words", [

@@ -9,6 +9,7 @@ the schema.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
@@ -20,7 +21,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from torch.utils.data import DataLoader
 
-from datagen.schema import CLASS_NAMES, SCHEMA_VERSION, DatasetError, check_dataset
+from datagen.schema import CLASS_NAMES, SCHEMA_VERSION, DatasetError, check_dataset, read_window
 from gearsim import ParameterError
 
 from . import distributed
@@ -194,12 +195,15 @@ def load_checkpoint(path, map_location="cpu"):
     return model, ck
 
 
-def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dict:
+def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
+             eval_turns=None) -> dict:
     """Metrics of a checkpoint on a dataset split; figures written to ``out_dir`` if given.
 
     ``checkpoint`` may be a sequence of checkpoints: an ensemble, whose class probabilities
     are the mean of the members' (each with its own normalisation statistics); the metrics
     are those of its most probable classes. Every member must read the dataset's windows.
+    ``eval_turns`` (synchronous-average models only) overrides the checkpoint's number of
+    turns of the averages whose logits are averaged (``SynchronousAverages.eval_turns``).
     """
     paths = [checkpoint] if isinstance(checkpoint, (str, Path)) else list(checkpoint)
     if not paths:
@@ -212,6 +216,15 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None) -> dic
         raise ParameterError(f"out_dir={out_dir} is a file, not a directory")
     for c in paths:
         model, ck = load_checkpoint(c)
+        if eval_turns is not None:
+            if not hasattr(model, "eval_turns"):
+                raise ParameterError(f"eval_turns: only the synchronous-average models "
+                                     f"(model=tsa_cnn) turn their averages; {c} holds a "
+                                     f"{type(model).__name__}")
+            try:
+                model.eval_turns = eval_turns
+            except ValueError as exc:
+                raise ParameterError(str(exc)) from None
         if info["samples"] != ck["window_samples"] or len(info["channels"]) != ck["in_channels"]:
             raise DatasetError(f"{path}: windows of {info['samples']} samples x "
                                f"{len(info['channels'])} channels, the checkpoint {c} expects "
@@ -441,7 +454,7 @@ def _baseline(path_train, splits_eval, seed):
             sig = f["signals"]
             out = []
             for i in idx:
-                x = sig[int(i), 0].astype(np.float64)
+                x = read_window(sig, int(i), path)[0].astype(np.float64)
                 ind = signals.condition_indicators(x)
                 _, a = signals.amplitude_spectrum(x, float(f.attrs["sample_rate"]))
                 bands = np.array_split(a, 16)
@@ -734,8 +747,9 @@ def _run(cfg, ctx) -> dict:
         total, seen = ctx.sum(total, seen)  # over ranks
         t_train += time.perf_counter() - t0
         n_train += len(train_ds)
-        pred, _, truth = ctx.predict_split(lambda m, ld: _predict(m, ld, device), model, val_ds,
-                                           lambda d: _loader(d, 256, False, 0, 0))
+        with _one_turn(ctx.unwrap(model)):
+            pred, _, truth = ctx.predict_split(lambda m, ld: _predict(m, ld, device), model,
+                                               val_ds, lambda d: _loader(d, 256, False, 0, 0))
         vm = _metrics(pred, truth)
         score = vm["fault_type"]["macro_f1"]
         history.append({"epoch": epoch, "loss": total / seen, "lr": lr,
@@ -765,6 +779,22 @@ def _run(cfg, ctx) -> dict:
     if ctx.is_main:  # the other ranks leave now rather than idle past the group's timeout
         _finish(cfg, path, out_dir, metrics)
     return metrics
+
+
+@contextlib.contextmanager
+def _one_turn(model):
+    """The per-epoch validation without the evaluation's turns of a synchronous-average model
+    (``SynchronousAverages.eval_turns``): k turns cost k passes of its branches, on cached
+    averages k times the validation (about half an epoch's time at k = 8); the checkpoint is
+    chosen on one, and the final evaluations of it (:func:`_finish`) use the configured k."""
+    turns = getattr(model, "eval_turns", None)
+    if turns is not None:
+        model.eval_turns = 1
+    try:
+        yield
+    finally:
+        if turns is not None:
+            model.eval_turns = turns
 
 
 def _finish(cfg, path, out_dir: Path, metrics: dict) -> None:

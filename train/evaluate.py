@@ -23,7 +23,8 @@ def main(cfg: DictConfig) -> None:
     checkpoint = cfg.checkpoint
     if not isinstance(checkpoint, str):  # a list: an ensemble
         checkpoint = [str(c) for c in checkpoint]
-    m = evaluate(checkpoint, cfg.data.path, cfg.data.split, out_dir=cfg.out_dir)
+    m = evaluate(checkpoint, cfg.data.path, cfg.data.split, out_dir=cfg.out_dir,
+                 eval_turns=cfg.eval_turns)
     print(json.dumps({t: {"accuracy": m[t]["accuracy"], "macro_f1": m[t]["macro_f1"]}
                       for t in TASKS}))
     if "by_snr" in m:  # fault-type accuracy by severity and SNR band: where it is lost

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 
 import torch
 from torch import nn
@@ -75,24 +76,28 @@ class WDCNN(nn.Module):
 
     ``global_pool``: ``"avg"`` (the paper's), ``"max"`` (a short burst anywhere in the window
     counts in full: the right bias for a local fault's once-per-revolution impulse), or
-    ``"avgmax"`` (both, concatenated).
+    ``"avgmax"`` (both, concatenated). ``padding``: ``"zeros"`` (the paper's) or
+    ``"circular"``, for inputs that are one period of a periodic signal (a synchronous
+    average: its end joins its start, and a fault there is seen whole).
     """
 
     def __init__(self, in_channels: int, classes: dict, first_kernel: int = 64,
                  first_stride: int = 16, width: int = 32, blocks: int = 4, dropout: float = 0.2,
-                 standardise: bool = True, global_pool: str = "avg"):
+                 standardise: bool = True, global_pool: str = "avg", padding: str = "zeros"):
         super().__init__()
         if global_pool not in ("avg", "max", "avgmax"):
             raise ValueError(f"global_pool must be 'avg', 'max' or 'avgmax', got {global_pool!r}")
+        if padding not in ("zeros", "circular"):
+            raise ValueError(f"padding must be 'zeros' or 'circular', got {padding!r}")
         self.standardise = standardise
         layers = [nn.Conv1d(in_channels, 16, first_kernel, stride=first_stride,
-                            padding=first_kernel // 2), nn.BatchNorm1d(16), nn.ReLU(),
-                  nn.MaxPool1d(2)]
+                            padding=first_kernel // 2, padding_mode=padding), nn.BatchNorm1d(16),
+                  nn.ReLU(), nn.MaxPool1d(2)]
         c = 16
         for b in range(blocks):
             out = width * (2 if b >= blocks // 2 else 1)
-            layers += [nn.Conv1d(c, out, 3, padding=1), nn.BatchNorm1d(out), nn.ReLU(),
-                       nn.MaxPool1d(2)]
+            layers += [nn.Conv1d(c, out, 3, padding=1, padding_mode=padding),
+                       nn.BatchNorm1d(out), nn.ReLU(), nn.MaxPool1d(2)]
             c = out
         self.features = nn.Sequential(*layers, _GlobalPool(global_pool), nn.Flatten(),
                                       nn.Dropout(dropout))
@@ -473,10 +478,11 @@ class SynchronousAverages(nn.Module):
                  interpolation: str = "lanczos", lanczos_taps: int = 8, cutoff: float = 0.8,
                  random_turn: bool = True, whitened_residual: bool = False,
                  clipped_residual: bool = False, line_clip: float = LINE_CLIP,
-                 factorised_fault_type: bool = False):
+                 factorised_fault_type: bool = False, eval_turns: int = 1):
         super().__init__()
         from hydra.utils import instantiate
         self.random_turn = bool(random_turn)
+        self.eval_turns = eval_turns
         self.whitened_residual = bool(whitened_residual)
         self.clipped_residual = bool(clipped_residual)
         if not float(line_clip) > 1.0:
@@ -659,4 +665,35 @@ class SynchronousAverages(nn.Module):
             p, g = self.averages(x)
         if self.training and self.random_turn:
             p, g = self._turn(p), self._turn(g)
+        elif not self.training and self.eval_turns > 1:
+            return self._turned_mean(p, g)
         return self.heads(torch.cat([self.pinion_features(p), self.gear_features(g)], dim=1))
+
+    @property
+    def eval_turns(self) -> int:
+        """Turns of the averages whose logits are averaged in evaluation (1: none)."""
+        return self._eval_turns
+
+    @eval_turns.setter
+    def eval_turns(self, value):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+            raise ValueError(f"eval_turns must be an integer >= 1, got {value!r}")
+        self._eval_turns = int(value)
+
+    def _turned_mean(self, p, g):
+        """Logits averaged over ``eval_turns`` turns of both averages by equal steps.
+
+        The branches' convolutions pad with zeros, so a fault near the start of an average
+        is seen through its edge; evaluated at several turns and averaged, the prediction no
+        longer depends on where the window began (the test-time counterpart of
+        ``random_turn``)."""
+        k = self.eval_turns
+        b = p.shape[0]
+
+        def turned(z):
+            n = z.shape[-1]
+            return torch.cat([torch.roll(z, -(j * n) // k, dims=-1) for j in range(k)], dim=0)
+
+        out = self.heads(torch.cat([self.pinion_features(turned(p)),
+                                    self.gear_features(turned(g))], dim=1))
+        return {t: v.reshape(k, b, *v.shape[1:]).mean(0) for t, v in out.items()}

@@ -19,6 +19,8 @@ whitened_residual: true   # a third channel per branch: the residual cepstrally 
 clipped_residual: true    # one more: the residual with its strong lines clipped (clip_lines)
 line_clip: 3.0            # the clipping level, times the median order magnitude
 factorised_fault_type: false  # true: the fault-type head is two detectors, crack and spall present
+eval_turns: 8             # evaluation: logits averaged over 8 equal turns of the averages (the
+                          # per-epoch validation uses one; docs/training.md, "Turned evaluation")
 inner:                    # its features are used, one copy per branch
   _target_: train.models.WDCNN
   first_kernel: 32
@@ -28,3 +30,4 @@ inner:                    # its features are used, one copy per branch
   dropout: 0.2
   standardise: false      # keeps the levels relative to the window's RMS
   global_pool: avgmax
+  padding: zeros          # or circular (the averages are periodic; measured level, docs/training.md)
