@@ -92,12 +92,27 @@ def main():
                        gpu_inference_windows_per_second=round(infer, 1))
     for name, samples, key in (("order_residual_cnn", 4096, "order_residual"),
                                ("tsa_cnn", 16384, "tsa")):
-        train, infer = measure("cpu", model=encoder_model(name), steps=5,
-                               x=encoder_windows(64, samples))
+        model = encoder_model(name)
+        turns = getattr(model, "eval_turns", 1)
+        if turns > 1:  # one pass: the figure comparable with the earlier ones
+            model.eval_turns = 1
+        x = encoder_windows(64, samples)
+        train, infer = measure("cpu", model=model, steps=5, x=x)
         print(f"{name}, {samples}-sample windows with an encoder channel, batch 64, CPU: "
               f"{train:.0f} training and {infer:.0f} inference windows/s")
         figures.update({f"{key}_train_windows_per_second": round(train, 1),
                         f"{key}_inference_windows_per_second": round(infer, 1)})
+        if turns > 1:  # the default evaluation: logits over several turns of the averages
+            model.eval_turns = turns
+            with torch.no_grad():
+                model(x)
+                t0 = time.perf_counter()
+                for _ in range(5):
+                    model(x)
+                infer = 5 * x.shape[0] / (time.perf_counter() - t0)
+            print(f"  inference with the default {turns} turns of the averages: {infer:.0f} "
+                  "windows/s")
+            figures[f"{key}_inference_{turns}_turns_windows_per_second"] = round(infer, 1)
     # tsa_cnn trained on its cached front end (train/cache.py): the averages and moments of
     # each window and of 4 unit-noise records computed once, then per epoch only the exact
     # gain / noise combination and the CNN

@@ -5,6 +5,7 @@ sample_rate: ???
 rpm: null
 variable: null          # MATLAB variable name (default: the largest numeric array)
 out: null               # a CSV file for every window's predictions and probabilities
+eval_turns: null        # tsa_cnn: logits averaged over this many turns (null: the checkpoint's)
 hydra:
   run:
     dir: outputs/predict/${now:%Y-%m-%d_%H-%M-%S}

@@ -35,7 +35,7 @@ from gearsim.dynamics import simulate_batch
 from .config import validate
 from .sampling import build_pair, grid_speed_range, sample_instance, speed_bands
 from .schema import (CLASS_NAMES, FORMAT_NAME, LIBVER, SCHEMA_VERSION, DatasetError,
-                     create_dataset, write_attributes_digest)
+                     check_dataset, create_dataset, write_attributes_digest)
 
 __all__ = ["run", "generate_shard", "compute_shard", "write_shard", "config_hash"]
 
@@ -384,6 +384,12 @@ def run(cfg) -> dict:
     if out.exists():
         existing = _existing_hash(out)
         if existing == h and not cfg.overwrite:
+            try:
+                check_dataset(out)
+            except DatasetError as exc:
+                raise ParameterError(f"{out} was written for this config but does not read "
+                                     f"back ({exc}); pass overwrite=true to generate it "
+                                     "again") from None
             print(f"{out}: already complete for this config, nothing to do")
             return {"status": "complete", "out": str(out), "generated_shards": 0}
         if not cfg.overwrite:

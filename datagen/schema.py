@@ -55,10 +55,16 @@ def create_dataset(group, name, data=None, **kwargs):
     """
     if data is not None:
         data = np.asarray(data)
-        if data.dtype.kind in "OU":
-            enc = [str(v.decode() if isinstance(v, bytes) else v).encode() for v in data.ravel()]
+        if data.dtype.kind in "OUS":
+            import h5py
+            enc = []
+            for v in data.ravel():
+                if not isinstance(v, (str, bytes)):
+                    raise TypeError(f"{name}: a text dataset holds str or bytes, got "
+                                    f"{type(v).__name__}")
+                enc.append(v.encode() if isinstance(v, str) else v)
             width = max((len(b) for b in enc), default=1) or 1
-            data = np.array(enc, dtype=f"S{width}").reshape(data.shape)
+            data = np.array(enc, dtype=h5py.string_dtype("utf-8", width)).reshape(data.shape)
     return group.create_dataset(name, data=data, fletcher32=True, **kwargs)
 
 
@@ -93,7 +99,12 @@ def attributes_digest(f) -> str:
 
 
 def write_attributes_digest(f) -> None:
-    """Store :func:`attributes_digest` as ``/attributes_sha256``; the last write of a file."""
+    """Store :func:`attributes_digest` as ``/attributes_sha256`` (replacing one there): the
+    last write of a file, and what signs an intended edit of its attributes (open the file
+    with ``h5py.File(path, "r+", libver=LIBVER)``, so that the new digest's object header is
+    checksummed too)."""
+    if DIGEST in f:
+        del f[DIGEST]
     create_dataset(f, DIGEST, np.array([attributes_digest(f).encode()]))
 
 
@@ -138,22 +149,46 @@ def check_dataset(path) -> dict:
 
 
 def _read_everything_but_signals(f, path, h5py):
-    """Read all attributes and all datasets but /signals: each checksum is verified on read."""
-    def visit(name, obj):
+    """Read all attributes and all datasets but /signals: each checksum is verified on read;
+    a failure names the dataset or attribute."""
+    def read_attributes(name, obj):
         for key in obj.attrs:
-            obj.attrs[key]
+            try:
+                obj.attrs[key]
+            except (OSError, RuntimeError, ValueError, TypeError) as exc:
+                raise DatasetError(f"{path}: attribute {key!r} of /{name.lstrip('/')} cannot "
+                                   f"be read ({exc})") from None
+
+    def visit(name, obj):
+        read_attributes(name, obj)
         if isinstance(obj, h5py.Dataset) and name != "signals":
-            obj[()]
-    for key in f.attrs:
-        f.attrs[key]
+            try:
+                obj[()]
+            except (OSError, RuntimeError, ValueError) as exc:
+                raise DatasetError(f"{path}: /{name} cannot be read ({exc})") from None
+    read_attributes("/", f)
     f.visititems(visit)
-    if DIGEST in f and f[DIGEST][()].tolist() != [attributes_digest(f).encode()]:
+
+
+def _check_digest(f, path, h5py) -> None:
+    """The attributes against ``/attributes_sha256``, where the file has one (files written
+    before it have none)."""
+    if DIGEST not in f:
+        return
+    try:
+        stored = f[DIGEST][()].tolist()
+        now = attributes_digest(f)
+    except (OSError, RuntimeError, ValueError, TypeError) as exc:
+        raise DatasetError(f"{path}: /{DIGEST} or an attribute cannot be read ({exc})") from None
+    if stored != [now.encode()]:
         raise DatasetError(f"{path}: damaged HDF5 file (its attributes do not match their "
-                           f"SHA-256 digest in /{DIGEST})")
+                           f"SHA-256 digest in /{DIGEST}; if they were edited on purpose, "
+                           "datagen.schema.write_attributes_digest signs the edit)")
 
 
 def _check_open(f, path, h5py) -> dict:
     """The checks of :func:`check_dataset` on the open file."""
+    _check_digest(f, path, h5py)  # first: a damaged /format is damage, not a foreign file
     fmt = f.attrs.get("format")
     if fmt != FORMAT_NAME:
         raise DatasetError(f"{path}: attribute /format is {fmt!r}, not {FORMAT_NAME!r} "

@@ -278,7 +278,9 @@ def test_a_flipped_bit_is_an_error_never_a_wrong_value(tmp_path):
                   "speed": _chunk_start(f["instances/speed_rpm"]) + 6,
                   "fault list": _chunk_start(f["instances/faults"]) + 2,
                   "window 3": _chunk_start(f["signals"], 3) + 40}
-    places["config attribute"] = path.read_bytes().index(b"n_instances: 6")
+    raw = path.read_bytes()
+    places["format attribute"] = raw.index(b"gearsim-dataset")  # damage, not a foreign file
+    places["config attribute"] = raw.index(b"n_instances: 6")
     for what, offset in places.items():
         _flip_bit(path, bad, offset)
         if what == "window 3":  # the checker touches the first and last window only
@@ -289,12 +291,70 @@ def test_a_flipped_bit_is_an_error_never_a_wrong_value(tmp_path):
             with pytest.raises(DatasetError, match="window 3 of /signals cannot be read"):
                 windows[3]
         else:
-            with pytest.raises(DatasetError, match="damaged|not a readable HDF5 file"):
+            words = {"label code": "/labels/fault_type cannot be read",
+                     "speed": "/instances/speed_rpm cannot be read",
+                     "fault list": "/instances/faults cannot be read"}.get(
+                what, "attributes do not match their SHA-256")
+            with pytest.raises(DatasetError, match=words):
                 check_dataset(bad)
     # the last one, the stored config: its text is not in a checksummed block of HDF5's own
     out = subprocess.run([sys.executable, "-m", "datagen.inspect", str(bad)],
                          capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 2 and "attributes do not match their SHA-256" in out.stderr
+
+
+def test_files_written_before_the_checksums_still_read(tmp_path):
+    # the earlier format: HDF5's default (1.8) file format, no chunk checksums, variable-length
+    # text, no attribute digest; rebuilt here from a new file, dataset by dataset
+    from train.data import GearWindows, fault_size_targets, split_indices
+    run(make_cfg(tmp_path))
+    new, old = tmp_path / "d.h5", tmp_path / "old.h5"
+    with h5py.File(new, "r") as src, h5py.File(old, "w") as dst:
+        for key, value in src.attrs.items():
+            dst.attrs[key] = value
+
+        def copy(name, obj):
+            if isinstance(obj, h5py.Dataset) and name != "attributes_sha256":
+                data = obj[()]
+                if data.dtype.kind == "S":
+                    dst.create_dataset(name, data=data.astype(object),
+                                       dtype=h5py.string_dtype())
+                else:
+                    dst.create_dataset(name, data=data)
+                for key, value in obj.attrs.items():
+                    dst[name].attrs[key] = value
+        src.visititems(copy)
+    with h5py.File(old, "r") as f:
+        assert not f["signals"].fletcher32 and f["instances/faults"].dtype.kind == "O"
+    assert check_dataset(old) == check_dataset(new)
+    idx = split_indices(old, "train")
+    a = GearWindows(old, idx, np.zeros(1), np.ones(1))[0]
+    b = GearWindows(new, idx, np.zeros(1), np.ones(1))[0]
+    assert bool((a[0] == b[0]).all()) and a[1] == b[1]
+    np.testing.assert_array_equal(fault_size_targets(old, idx)[0],
+                                  fault_size_targets(new, idx)[0])
+
+
+def test_text_is_stored_as_utf8_and_only_text_is_taken(tmp_path):
+    from datagen.schema import LIBVER, create_dataset
+    with h5py.File(tmp_path / "t.h5", "w", libver=LIBVER) as f:
+        create_dataset(f, "names", np.array(["Zahnrad_Prüfstand.wav", "b.csv"], dtype=object))
+        with pytest.raises(TypeError, match="holds str or bytes, got NoneType"):
+            create_dataset(f, "bad", np.array(["a", None], dtype=object))
+    with h5py.File(tmp_path / "t.h5", "r") as f:
+        assert f["names"].fletcher32
+        assert f["names"].asstr()[()].tolist() == ["Zahnrad_Prüfstand.wav", "b.csv"]
+
+
+def test_a_complete_but_damaged_output_is_not_taken_for_done(tmp_path):
+    cfg = make_cfg(tmp_path)
+    run(cfg)
+    path = tmp_path / "d.h5"
+    with h5py.File(path, "r") as f:
+        at = _chunk_start(f["labels/split"])
+    _flip_bit(path, path, at)
+    with pytest.raises(ParameterError, match="does not read back .*overwrite=true"):
+        run(cfg)
 
 
 def test_inspect_cli(tmp_path):

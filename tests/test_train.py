@@ -634,6 +634,20 @@ def test_turned_evaluation_does_not_depend_on_where_the_window_began():
             m.eval_turns = bad
 
 
+def test_resume_reads_configs_from_before_the_evaluation_turns_and_padding():
+    # a last.pt written before model.eval_turns and model.inner.padding existed resumes under
+    # today's defaults; eval_turns may change on resume, a padding other than the old one not
+    from train.engine import _comparable_model
+    before = {"_target_": "train.models.SynchronousAverages", "random_turn": True,
+              "inner": {"_target_": "train.models.WDCNN", "width": 32}}
+    now = {**before, "eval_turns": 8, "inner": {**before["inner"], "padding": "zeros"}}
+    assert _comparable_model(now) == _comparable_model(before)
+    assert _comparable_model({**now, "eval_turns": 1}) == _comparable_model(before)
+    circular = {**now, "inner": {**now["inner"], "padding": "circular"}}
+    assert _comparable_model(circular) != _comparable_model(before)
+    assert _comparable_model({**now, "random_turn": False}) != _comparable_model(before)
+
+
 def test_order_spectrum_model_trains_on_an_encoder_dataset(tmp_path):
     from _datasets import TINY_TRAINING, compose_datagen
     from datagen.generate import run as generate
@@ -941,8 +955,8 @@ def test_evaluate_refuses_a_dataset_or_checkpoint_that_does_not_fit(trained, dat
         f.attrs["sample_rate"] = 40000.0
     with pytest.raises(DatasetError, match="attributes do not match their SHA-256 digest"):
         evaluate(trained, other, "test")  # an edit not signed reads as damage
-    from datagen.schema import write_attributes_digest
-    with h5py.File(other, "r+") as f:
+    from datagen.schema import LIBVER, write_attributes_digest
+    with h5py.File(other, "r+", libver=LIBVER) as f:
         write_attributes_digest(f)
     with pytest.raises(DatasetError, match="sampled at 40000 Hz, the checkpoint"):
         evaluate(trained, other, "test")

@@ -30,7 +30,7 @@ from .data import (SIZE_TARGETS, TASKS, GearWindows, channel_statistics, dataset
 
 ANGLE_CHANNELS = ("pinion_angle",)
 
-__all__ = ["run", "evaluate", "load_checkpoint", "CHECKPOINT_FORMAT"]
+__all__ = ["run", "evaluate", "load_checkpoint", "set_eval_turns", "CHECKPOINT_FORMAT"]
 
 CHECKPOINT_FORMAT = "gearsim-checkpoint-1"
 CHECKPOINT_KEYS = ("config", "model_state", "classes", "in_channels", "window_samples",
@@ -164,6 +164,24 @@ def _plot_confusion(metrics: dict, path: Path, title: str):
     plt.close(fig)
 
 
+def set_eval_turns(models, eval_turns, paths) -> None:
+    """Give ``eval_turns`` (None: leave each as its checkpoint says) to the models of an
+    evaluation that turn their averages (``SynchronousAverages``); the others of an ensemble
+    keep their single pass. A ParameterError when none of them turns or the value is bad."""
+    if eval_turns is None:
+        return
+    turning = [m for m in models if hasattr(m, "eval_turns")]
+    if not turning:
+        raise ParameterError(f"eval_turns: only the synchronous-average models (model=tsa_cnn) "
+                             f"turn their averages; {', '.join(map(str, paths))} hold(s) "
+                             f"{', '.join(sorted({type(m).__name__ for m in models}))}")
+    for m in turning:
+        try:
+            m.eval_turns = eval_turns
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+
+
 def load_checkpoint(path, map_location="cpu"):
     """Load a checkpoint safely (``weights_only=True``) and rebuild its model.
 
@@ -214,17 +232,9 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     sizes = []  # the fault-size estimates of the members that have the head
     if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
         raise ParameterError(f"out_dir={out_dir} is a file, not a directory")
-    for c in paths:
-        model, ck = load_checkpoint(c)
-        if eval_turns is not None:
-            if not hasattr(model, "eval_turns"):
-                raise ParameterError(f"eval_turns: only the synchronous-average models "
-                                     f"(model=tsa_cnn) turn their averages; {c} holds a "
-                                     f"{type(model).__name__}")
-            try:
-                model.eval_turns = eval_turns
-            except ValueError as exc:
-                raise ParameterError(str(exc)) from None
+    models = [load_checkpoint(c) for c in paths]
+    set_eval_turns([m for m, _ in models], eval_turns, paths)
+    for c, (model, ck) in zip(paths, models):
         if info["samples"] != ck["window_samples"] or len(info["channels"]) != ck["in_channels"]:
             raise DatasetError(f"{path}: windows of {info['samples']} samples x "
                                f"{len(info['channels'])} channels, the checkpoint {c} expects "
@@ -565,6 +575,26 @@ def _speed_range(path) -> list:
     return [float(sp.min()), float(sp.max())]
 
 
+#: model keys added after checkpoints were written, with the value that reproduces what those
+#: checkpoints did: a saved config without one reads as having it (resume, evaluation)
+LATER_MODEL_KEYS = {"padding": "zeros"}
+#: model keys that only the evaluation reads: they may change on resume
+EVALUATION_ONLY_MODEL_KEYS = ("eval_turns",)
+
+
+def _comparable_model(model: dict) -> dict:
+    """A model config as the resume check compares it: without the evaluation-only keys, and
+    without later keys at the value that older checkpoints imply (also in ``inner``)."""
+    out = {}
+    for key, value in model.items():
+        if key in EVALUATION_ONLY_MODEL_KEYS:
+            continue
+        if key in LATER_MODEL_KEYS and value == LATER_MODEL_KEYS[key]:
+            continue
+        out[key] = _comparable_model(value) if isinstance(value, dict) else value
+    return out
+
+
 def _check_resumable(ck, cfg, meta, last) -> None:
     """A ``last.pt`` of another model, dataset layout or schema is a clear error, not a
     state-dict mismatch; what may change on resume: epochs, patience, augmentation, schedule."""
@@ -573,8 +603,8 @@ def _check_resumable(ck, cfg, meta, last) -> None:
         raise ParameterError(f"{last} is not a {CHECKPOINT_FORMAT} checkpoint of schema "
                              f"{SCHEMA_VERSION}: choose another output_dir or trainer.resume=false")
     for key, now, before in (
-            ("model", OmegaConf.to_container(cfg.model, resolve=True),
-             OmegaConf.to_container(saved.get("model", {}), resolve=True)),
+            ("model", _comparable_model(OmegaConf.to_container(cfg.model, resolve=True)),
+             _comparable_model(OmegaConf.to_container(saved.get("model", {}), resolve=True))),
             ("in_channels", meta["in_channels"], ck.get("in_channels")),
             ("window_samples", meta["window_samples"], ck.get("window_samples")),
             ("heads (trainer.loss_weights.fault_size on or off)", meta["classes"],

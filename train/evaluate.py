@@ -3,7 +3,10 @@
 ``checkpoint=[A,B,...]`` evaluates the ensemble of those checkpoints (mean class
 probabilities). With ``out_dir=DIR`` the confusion matrices and breakdowns are written there as
 figures, and every window's predictions and class probabilities as
-``predictions_<dataset>_<split>.csv``.
+``predictions_<dataset>_<split>.csv``. ``eval_turns=K`` makes a synchronous-average model
+(``model=tsa_cnn``) average its logits over K equal turns of its averages instead of the number
+its checkpoint was trained with (``SynchronousAverages.eval_turns``; checkpoints from before
+the option evaluate with one).
 """
 
 import json

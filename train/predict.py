@@ -23,21 +23,23 @@ from gearsim import ParameterError
 from gearsim._validation import check_output_file, check_positive
 from gearsim.cli import exit_on_parameter_error
 
-from .engine import fault_sizes_in_si, load_checkpoint
+from .engine import fault_sizes_in_si, load_checkpoint, set_eval_turns
 
 __all__ = ["predict_recording"]
 
 
 def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = None,
-                      variable: str | None = None) -> dict:
+                      variable: str | None = None, eval_turns: int | None = None) -> dict:
     """Per-window and aggregated predictions (class names and probabilities) of a recording.
 
     A checkpoint trained with ``trainer.loss_weights.fault_size`` also gives its fault-size
     estimates (``fault_size``: crack depth, spall length and depth in m, spall width as a share
-    of the face width; the aggregate is their mean over the windows)."""
+    of the face width; the aggregate is their mean over the windows). ``eval_turns``
+    overrides a synchronous-average model's turns (``SynchronousAverages.eval_turns``)."""
     sample_rate = check_positive("sample_rate", sample_rate)
     rpm = None if rpm is None else check_positive("rpm", rpm)
     model, ck = load_checkpoint(checkpoint)
+    set_eval_turns([model], eval_turns, [checkpoint])
     x, file_rate = read_recording(path, variable)
     if file_rate is not None and abs(file_rate - sample_rate) > 1e-9 * sample_rate:
         raise ParameterError(f"sample_rate={sample_rate:g} Hz disagrees with the file's "
@@ -120,7 +122,8 @@ def write_predictions(result: dict, path) -> Path:
 def main(cfg: DictConfig) -> None:
     if cfg.get("out"):  # before the model runs: a typo costs no time
         check_output_file("out", cfg.out)
-    r = predict_recording(cfg.checkpoint, cfg.input, cfg.sample_rate, cfg.rpm, cfg.variable)
+    r = predict_recording(cfg.checkpoint, cfg.input, cfg.sample_rate, cfg.rpm, cfg.variable,
+                          cfg.get("eval_turns"))
     tasks = [t for t in r["per_window"] if t != "fault_size"]
     for i in range(r["windows"]):
         print(f"window {i}: " + ", ".join(f"{t} {r['per_window'][t][i]}" for t in tasks))
