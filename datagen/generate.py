@@ -193,6 +193,25 @@ def compute_shard(cfg, shard: int) -> dict:
     return {"signals": signals, "labels": labels, "instances": table, "faults": faults_json}
 
 
+#: the storage of /signals, in shards and the final file alike: one window a chunk, byte
+#: shuffle, gzip level 4 and a Fletcher-32 checksum (datagen.schema.create_dataset). The
+#: workers compress; the assembly copies the compressed chunks as they are
+SIGNAL_STORAGE = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+
+
+def _signals_dataset(f, shape, data=None):
+    """``/signals`` of ``shape`` (windows, channels, samples) with :data:`SIGNAL_STORAGE`."""
+    return create_dataset(f, "signals", data, shape=shape, dtype=np.float32,
+                          chunks=(1, *shape[1:]), **SIGNAL_STORAGE)
+
+
+def _same_storage(a, b) -> bool:
+    """Whether two /signals datasets store their chunks alike (their bytes can be copied)."""
+    return (a.chunks == b.chunks and a.dtype == b.dtype and a.compression == b.compression
+            and a.compression_opts == b.compression_opts and a.shuffle == b.shuffle
+            and a.fletcher32 == b.fletcher32 and a.scaleoffset == b.scaleoffset)
+
+
 def write_shard(cfg, shard: int, data: dict, parts: Path) -> Path:
     """Write the arrays of :func:`compute_shard` as ``parts/shard_NNNNN.h5``, atomically.
 
@@ -208,7 +227,7 @@ def write_shard(cfg, shard: int, data: dict, parts: Path) -> Path:
     tmp = parts / f".shard_{shard:05d}.h5.tmp{tag}"
     try:
         with h5py.File(tmp, "w", libver=LIBVER) as f:
-            create_dataset(f, "signals", data["signals"])
+            _signals_dataset(f, data["signals"].shape, data["signals"])
             for key, v in data["labels"].items():
                 create_dataset(f, f"labels/{key}", v)
             for key, v in data["instances"].items():
@@ -306,9 +325,7 @@ def _assemble(cfg, parts: Path, n_shards: int, out: Path):
     n_windows = cfg.n_instances * W
     try:
         with h5py.File(tmp, "w", libver=LIBVER) as f:
-            sig = create_dataset(f, "signals", shape=(n_windows, C, S), dtype=np.float32,
-                                 chunks=(1, C, S), compression="gzip", compression_opts=4,
-                                 shuffle=True)
+            sig = _signals_dataset(f, (n_windows, C, S))
             row, tables = 0, {}
             label_parts = {k: [] for k in ("fault_type", "severity", "location", "split",
                                            "instance_id")}
@@ -317,9 +334,17 @@ def _assemble(cfg, parts: Path, n_shards: int, out: Path):
                     if p.attrs.get("config_hash") != config_hash(cfg):
                         raise DatasetError(f"{parts}/shard_{shard:05d}.h5 belongs to another "
                                            "config")
-                    s = p["signals"][()]
-                    sig[row:row + s.shape[0]] = s
-                    row += s.shape[0]
+                    part = p["signals"]
+                    if part.shape[1:] != (C, S) or row + part.shape[0] > n_windows:
+                        raise DatasetError(f"{parts}/shard_{shard:05d}.h5 holds /signals of "
+                                           f"shape {part.shape}, expected (..., {C}, {S})")
+                    if _same_storage(part, sig):  # the compressed chunks, byte for byte
+                        for i in range(part.shape[0]):
+                            mask, chunk = part.id.read_direct_chunk((i, 0, 0))
+                            sig.id.write_direct_chunk((row + i, 0, 0), chunk, mask)
+                    else:  # a shard stored otherwise (from an earlier version): recompressed
+                        sig[row:row + part.shape[0]] = part[()]
+                    row += part.shape[0]
                     for k in label_parts:
                         label_parts[k].append(p[f"labels/{k}"][()])
                     for k in p["instances"]:

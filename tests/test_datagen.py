@@ -129,6 +129,34 @@ def test_corrupt_shard_is_regenerated(tmp_path):
         assert np.array_equal(a[key], b[key]), key
 
 
+def test_assembly_copies_the_workers_compressed_windows(tmp_path):
+    # the shards store /signals as the final file does (one window a chunk, shuffle, gzip 4,
+    # Fletcher-32), and the assembly copies their chunks byte for byte; a shard stored
+    # otherwise (an earlier version's, uncompressed) is recompressed into the same bytes
+    from datagen.generate import _sha256
+    cfg = make_cfg(tmp_path, "keep_parts=true")
+    run(cfg)
+    parts, out = tmp_path / "d.h5.parts", tmp_path / "d.h5"
+    with h5py.File(out, "r") as f, h5py.File(parts / "shard_00001.h5", "r") as p:
+        assert p["signals"].compression == "gzip" and p["signals"].fletcher32
+        for i in range(p["signals"].shape[0]):  # shard 1 holds windows 4.. (2 instances x 2)
+            assert (f["signals"].id.read_direct_chunk((4 + i, 0, 0))
+                    == p["signals"].id.read_direct_chunk((i, 0, 0)))
+        chunks = [f["signals"].id.read_direct_chunk((j, 0, 0)) for j in range(12)]
+        data = f["signals"][()]
+    shard = parts / "shard_00001.h5"
+    with h5py.File(shard, "r+") as p:  # rewritten the old way, its sidecar with it
+        s = p["signals"][()]
+        del p["signals"]
+        p.create_dataset("signals", data=s)
+    shard.with_suffix(".sha256").write_text(_sha256(shard))
+    out.unlink()
+    assert run(cfg)["resumed_shards"] == 3
+    with h5py.File(out, "r") as f:
+        assert np.array_equal(f["signals"][()], data)
+        assert [f["signals"].id.read_direct_chunk((j, 0, 0)) for j in range(12)] == chunks
+
+
 def _cli(tmp_path, name, *extra):
     return [sys.executable, "-m", "datagen", f"out={tmp_path / name}", *SMALL,
             "n_instances=8", "shard_size=1", *extra]

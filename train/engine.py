@@ -851,7 +851,7 @@ def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
         lines.append(f"| {name} | {m['fault_type']['accuracy']:.3f} | "
                      f"{m['fault_type']['macro_f1']:.3f} | {m['severity']['macro_f1']:.3f} | "
                      f"{m['location']['accuracy']:.3f} | "
-                     f"{base.get(name, float('nan')):.3f} |")
+                     + (f"{base[name]:.3f} |" if name in base else "not run (baseline=false) |"))
     lines += [""]
     for name, (p, split) in evals.items():
         lines.append(f"![confusion {name}](confusion_{Path(p).stem}_{split}.png)")
