@@ -18,6 +18,7 @@ References for the condition indicators:
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -34,11 +35,19 @@ WINDOWS = ("hann", "hamming", "blackman", "flattop", "boxcar")
 
 
 def _window(name, n):
-    from scipy.signal import get_window
-
     if name not in WINDOWS:
         raise ParameterError(f"window must be one of {', '.join(WINDOWS)}, got {name!r}")
-    return get_window(name, n, fftbins=True)
+    return _periodic_window(name, int(n))
+
+
+@functools.lru_cache(maxsize=16)
+def _periodic_window(name, n):
+    """``scipy.signal.get_window(name, n, fftbins=True)``, computed once per length (read-only:
+    evaluating it is several times the cost of the transform it weights)."""
+    from scipy.signal import get_window
+    w = get_window(name, n, fftbins=True)
+    w.flags.writeable = False
+    return w
 
 
 def amplitude_spectrum(signal, sample_rate: float, window: str = "hann", zero_pad: int = 1,

@@ -475,7 +475,7 @@ def _baseline(path_train, splits_eval, seed):
     tr = split_indices(path_train, "train")
     with h5py.File(path_train, "r") as f:
         y = f["labels/fault_type"][()][tr]
-    clf = RandomForestClassifier(n_estimators=200, random_state=seed)
+    clf = RandomForestClassifier(n_estimators=200, random_state=seed, n_jobs=-1)
     clf.fit(features(path_train, tr), y)
     out = {}
     for name, (path, split) in splits_eval.items():
