@@ -9,9 +9,10 @@ SHIFTED_INSTANCES ?= 300
 # averages (4500 such records beat 6000 of 2 s in the same time: docs/training.md)
 RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=65536 windows_per_instance=1 record_duration=3.5
 # trained on its cached averages (train/cache.py), with noise at an SNR drawn from 0-30 dB for
-# the noisier rig_shifted domain; 70 epochs at a constant rate (its validation macro-F1 is flat
-# from about epoch 55, best at 69 of 80: docs/training.md)
-TRAINING := model=tsa_cnn data.augment.shift=0 "data.augment.snr_db=[0,30]" trainer.max_epochs=70 trainer.patience=70
+# the noisier rig_shifted domain; 45 epochs on a cosine schedule (the first stride of 2 costs
+# about 1.6x an epoch of the stride of 4 and learns faster: docs/training.md, "A finer first
+# stride")
+TRAINING := model=tsa_cnn data.augment.shift=0 "data.augment.snr_db=[0,30]" trainer.max_epochs=45 trainer.patience=45 scheduler=cosine
 
 .PHONY: setup demo test bench validation
 

@@ -59,6 +59,28 @@ def test_other_model_and_resume(dataset, tmp_path):
     assert 0.0 <= s["test"]["fault_type"]["accuracy"] <= 1.0
 
 
+def test_the_checkpoint_follows_the_monitored_tasks(dataset, tmp_path):
+    # trainer.monitor=[fault_type, severity]: the score is the mean of the two validation
+    # macro-F1s, and best.pt is the epoch with the highest mean (not the highest fault type)
+    m = run(train_cfg(dataset, tmp_path / "m", "trainer.max_epochs=4", "trainer.patience=4",
+                      "trainer.monitor=[fault_type,severity]"))
+    h = m["history"]
+    for e in h:
+        assert e["val_monitored"] == pytest.approx(
+            0.5 * (e["val_fault_type_macro_f1"] + e["val_severity_macro_f1"]))
+    scores = [e["val_monitored"] for e in h]
+    assert m["best_epoch"] == h[int(np.argmax(scores))]["epoch"]
+    assert torch.load(tmp_path / "m" / "best.pt", weights_only=True)["epoch"] == m["best_epoch"]
+    s = run(train_cfg(dataset, tmp_path / "s", "trainer.max_epochs=4", "trainer.patience=4",
+                      "trainer.monitor=severity"))  # here its best epoch is not fault type's
+    severity = [e["val_severity_macro_f1"] for e in s["history"]]
+    assert s["best_epoch"] == s["history"][int(np.argmax(severity))]["epoch"]
+    # the best score so far is of another metric: resuming under another monitor is refused
+    with pytest.raises(ParameterError, match="another trainer.monitor"):
+        run(train_cfg(dataset, tmp_path / "m", "trainer.max_epochs=5",
+                      "trainer.monitor=fault_type"))
+
+
 def test_cosine_schedule_and_its_resume(dataset, tmp_path):
     import math
     over = ("scheduler=cosine", "optim.lr=0.01", "scheduler.eta_min=0.001",
@@ -985,6 +1007,9 @@ def test_evaluate_refuses_a_dataset_or_checkpoint_that_does_not_fit(trained, dat
     ("optim.lr=abc", "optim.lr must be a real number"),
     ("data.batch_size=0", "data.batch_size must be an integer >= 1"),
     ("trainer.device=gpu", "trainer.device must be auto, cpu, cuda or cuda:N, got 'gpu'"),
+    ("trainer.monitor=fault_tipe", "trainer.monitor must be one or more distinct tasks of "
+                                   "fault_type, severity, location, got fault_tipe"),
+    ("trainer.monitor=[]", "trainer.monitor must be one or more distinct tasks"),
 ])
 def test_training_config_values_are_checked(dataset, tmp_path, override, words):
     with pytest.raises(ParameterError, match=words):

@@ -1,6 +1,7 @@
 """Training and evaluation of the fault classifiers (``python -m train``, ``python -m train.evaluate``).
 
-``run(cfg)`` trains with early stopping on the validation macro-F1 of the fault type, writes
+``run(cfg)`` trains with early stopping on the validation macro-F1s of ``trainer.monitor``
+(by default the mean of fault type's and severity's), writes
 checkpoints (``state_dict`` plus plain metadata, loadable with ``torch.load(weights_only=True)``),
 ``metrics.json`` and ``report.md`` with confusion-matrix figures into the output directory, and
 returns its metrics. ``evaluate(checkpoint, path, split)`` scores a checkpoint on any dataset in
@@ -73,9 +74,21 @@ def _check_training_config(cfg) -> None:
         value = OmegaConf.select(cfg, name)
         if value is not None:
             check_nonnegative(name, value)
+    _monitored_tasks(cfg)
 
 
 CLASS_COUNTS = {t: len(CLASS_NAMES[t]) for t in TASKS}
+
+
+def _monitored_tasks(cfg) -> list:
+    """The tasks whose validation macro-F1s, averaged, choose the checkpoint and drive the
+    early stopping (``trainer.monitor``: a task name or a list of them)."""
+    value = OmegaConf.select(cfg, "trainer.monitor", default="fault_type")
+    tasks = [value] if isinstance(value, str) else list(value or [])
+    if not tasks or any(t not in TASKS for t in tasks) or len(set(tasks)) != len(tasks):
+        raise ParameterError(f"trainer.monitor must be one or more distinct tasks of "
+                             f"{', '.join(TASKS)}, got {value}")
+    return tasks
 
 
 def _loader(ds, batch_size, shuffle, num_workers, seed, sampler=None):
@@ -608,7 +621,9 @@ def _check_resumable(ck, cfg, meta, last) -> None:
             ("in_channels", meta["in_channels"], ck.get("in_channels")),
             ("window_samples", meta["window_samples"], ck.get("window_samples")),
             ("heads (trainer.loss_weights.fault_size on or off)", meta["classes"],
-             ck.get("classes"))):
+             ck.get("classes")),
+            # the best score so far is of the metric it was trained on
+            ("trainer.monitor", _monitored_tasks(cfg), _monitored_tasks(saved))):
         if now != before:
             raise ParameterError(
                 f"{last} was trained with another {key} ({before} against {now} now): choose "
@@ -694,6 +709,7 @@ def _run(cfg, ctx) -> dict:
         raise ParameterError(f"trainer.loss_weights: unknown task(s) {sorted(unknown)}; the "
                              f"tasks are {', '.join(TASKS)} and fault_size")
     weights = {t: float(cfg.trainer.loss_weights.get(t, 0.0)) for t in TASKS}
+    monitor = _monitored_tasks(cfg)  # (checked before the output directory was made)
     size_weight = float(cfg.trainer.loss_weights.get("fault_size", 0.0))
     if min(*weights.values(), size_weight) < 0:
         raise ParameterError(f"trainer.loss_weights must be >= 0, got "
@@ -781,13 +797,17 @@ def _run(cfg, ctx) -> dict:
             pred, _, truth = ctx.predict_split(lambda m, ld: _predict(m, ld, device), model,
                                                val_ds, lambda d: _loader(d, 256, False, 0, 0))
         vm = _metrics(pred, truth)
-        score = vm["fault_type"]["macro_f1"]
+        score = float(np.mean([vm[t]["macro_f1"] for t in monitor]))
         history.append({"epoch": epoch, "loss": total / seen, "lr": lr,
-                        "val_fault_type_macro_f1": score,
-                        "val_fault_type_accuracy": vm["fault_type"]["accuracy"]})
+                        "val_fault_type_macro_f1": vm["fault_type"]["macro_f1"],
+                        "val_fault_type_accuracy": vm["fault_type"]["accuracy"],
+                        "val_severity_macro_f1": vm["severity"]["macro_f1"],
+                        "val_monitored": score})
         if ctx.is_main:
             print(f"epoch {epoch}: loss {total / seen:.4f}, val fault-type macro-F1 "
-                  f"{score:.3f}")
+                  f"{vm['fault_type']['macro_f1']:.3f}, severity macro-F1 "
+                  f"{vm['severity']['macro_f1']:.3f}"
+                  + (f", monitored {score:.3f}" if list(monitor) != ["fault_type"] else ""))
         state = ctx.unwrap(model).state_dict()
         if score > best:
             best, best_epoch, stale = score, epoch, 0
@@ -842,7 +862,8 @@ def _finish(cfg, path, out_dir: Path, metrics: dict) -> None:
 
 def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
     lines = ["# Training report", "", f"Model `{cfg.model._target_}`, data `{cfg.data.path}`, "
-             f"seed {cfg.seed}; best epoch {metrics['best_epoch']}.", "",
+             f"seed {cfg.seed}; best epoch {metrics['best_epoch']} (by the validation macro-F1 "
+             f"of {' and '.join(_monitored_tasks(cfg))}).", "",
              "| evaluation set | fault type acc. | fault type macro-F1 | severity macro-F1 | "
              "location acc. | feature baseline acc. |", "|---|---|---|---|---|---|"]
     base = metrics.get("baseline_fault_type_accuracy", {})

@@ -24,7 +24,8 @@ eval_turns: 8             # evaluation: logits averaged over 8 equal turns of th
 inner:                    # its features are used, one copy per branch
   _target_: train.models.WDCNN
   first_kernel: 32
-  first_stride: 4
+  first_stride: 2           # 20 points per tooth mesh after it (4: 10); ahead in validation at
+                            # 79 of 80 epochs, about 1.6x the epoch time (docs/training.md)
   width: 32
   blocks: 4
   dropout: 0.2

@@ -1,5 +1,7 @@
 max_epochs: 30
-patience: 6               # early stopping on the validation fault-type macro-F1
+patience: 6               # early stopping on the monitored validation metric
+monitor: [fault_type, severity]  # the checkpoint and the early stopping follow the mean of
+                          # these tasks' validation macro-F1s (or one task's: monitor=fault_type)
 device: auto              # cuda when present, else cpu (deterministic)
 resume: true              # continue from last.pt in the output directory
 loss_weights: {fault_type: 1.0, severity: 1.0, location: 0.5, fault_size: 0.0}
