@@ -74,11 +74,18 @@ def test_the_checkpoint_follows_the_monitored_tasks(dataset, tmp_path):
     s = run(train_cfg(dataset, tmp_path / "s", "trainer.max_epochs=4", "trainer.patience=4",
                       "trainer.monitor=severity"))  # here its best epoch is not fault type's
     severity = [e["val_severity_macro_f1"] for e in s["history"]]
+    fault_type = [e["val_fault_type_macro_f1"] for e in s["history"]]
+    assert np.argmax(severity) != np.argmax(fault_type)  # else this would not test the choice
     assert s["best_epoch"] == s["history"][int(np.argmax(severity))]["epoch"]
     # the best score so far is of another metric: resuming under another monitor is refused
-    with pytest.raises(ParameterError, match="another trainer.monitor"):
+    with pytest.raises(ParameterError, match=r"another trainer.monitor.*"
+                       r"trainer.monitor=\['fault_type', 'severity'\] to resume"):
         run(train_cfg(dataset, tmp_path / "m", "trainer.max_epochs=5",
                       "trainer.monitor=fault_type"))
+    # the same tasks in another order are the same mean: it resumes
+    again = run(train_cfg(dataset, tmp_path / "m", "trainer.max_epochs=5", "trainer.patience=5",
+                          "trainer.monitor=[severity,fault_type]"))
+    assert [e["epoch"] for e in again["history"]] == [0, 1, 2, 3, 4]
 
 
 def test_cosine_schedule_and_its_resume(dataset, tmp_path):
@@ -657,8 +664,9 @@ def test_turned_evaluation_does_not_depend_on_where_the_window_began():
 
 
 def test_resume_reads_configs_from_before_the_evaluation_turns_and_padding():
-    # a last.pt written before model.eval_turns and model.inner.padding existed resumes under
-    # today's defaults; eval_turns may change on resume, a padding other than the old one not
+    # the model config of a last.pt written before model.eval_turns and model.inner.padding
+    # existed compares equal to one with those keys at their old values; eval_turns may change
+    # on resume, a padding other than the old one not
     from train.engine import _comparable_model
     before = {"_target_": "train.models.SynchronousAverages", "random_turn": True,
               "inner": {"_target_": "train.models.WDCNN", "width": 32}}
@@ -1010,6 +1018,7 @@ def test_evaluate_refuses_a_dataset_or_checkpoint_that_does_not_fit(trained, dat
     ("trainer.monitor=fault_tipe", "trainer.monitor must be one or more distinct tasks of "
                                    "fault_type, severity, location, got fault_tipe"),
     ("trainer.monitor=[]", "trainer.monitor must be one or more distinct tasks"),
+    ("trainer.loss_weights.severity=0", "trainer.monitor includes severity, whose loss weight"),
 ])
 def test_training_config_values_are_checked(dataset, tmp_path, override, words):
     with pytest.raises(ParameterError, match=words):

@@ -74,7 +74,12 @@ def _check_training_config(cfg) -> None:
         value = OmegaConf.select(cfg, name)
         if value is not None:
             check_nonnegative(name, value)
-    _monitored_tasks(cfg)
+    weights = OmegaConf.select(cfg, "trainer.loss_weights", default=None) or {}
+    for task in _monitored_tasks(cfg):
+        if task in weights and not float(weights[task]) > 0:
+            raise ParameterError(f"trainer.monitor includes {task}, whose loss weight "
+                                 f"trainer.loss_weights.{task} is {weights[task]}: an untrained "
+                                 f"head would choose the checkpoint; drop it from the monitor")
 
 
 CLASS_COUNTS = {t: len(CLASS_NAMES[t]) for t in TASKS}
@@ -622,12 +627,14 @@ def _check_resumable(ck, cfg, meta, last) -> None:
             ("window_samples", meta["window_samples"], ck.get("window_samples")),
             ("heads (trainer.loss_weights.fault_size on or off)", meta["classes"],
              ck.get("classes")),
-            # the best score so far is of the metric it was trained on
-            ("trainer.monitor", _monitored_tasks(cfg), _monitored_tasks(saved))):
+            # the best score so far is of the metric it was trained on (a mean: in any order)
+            ("trainer.monitor", sorted(_monitored_tasks(cfg)), sorted(_monitored_tasks(saved)))):
         if now != before:
+            hint = (f"trainer.monitor={before[0] if len(before) == 1 else before} to resume "
+                    "it, " if key == "trainer.monitor" else "")
             raise ParameterError(
-                f"{last} was trained with another {key} ({before} against {now} now): choose "
-                "another output_dir, or trainer.resume=false to start afresh there")
+                f"{last} was trained with another {key} ({before} against {now} now): {hint}"
+                "choose another output_dir, or trainer.resume=false to start afresh there")
 
 
 def _scheduler(cfg, optimizer):
@@ -862,8 +869,8 @@ def _finish(cfg, path, out_dir: Path, metrics: dict) -> None:
 
 def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
     lines = ["# Training report", "", f"Model `{cfg.model._target_}`, data `{cfg.data.path}`, "
-             f"seed {cfg.seed}; best epoch {metrics['best_epoch']} (by the validation macro-F1 "
-             f"of {' and '.join(_monitored_tasks(cfg))}).", "",
+             f"seed {cfg.seed}; best epoch {metrics['best_epoch']} (by the mean of the validation "
+             f"macro-F1s of {' and '.join(_monitored_tasks(cfg))}).", "",
              "| evaluation set | fault type acc. | fault type macro-F1 | severity macro-F1 | "
              "location acc. | feature baseline acc. |", "|---|---|---|---|---|---|"]
     base = metrics.get("baseline_fault_type_accuracy", {})
