@@ -71,6 +71,8 @@ def test_the_checkpoint_follows_the_monitored_tasks(dataset, tmp_path):
     scores = [e["val_monitored"] for e in h]
     assert m["best_epoch"] == h[int(np.argmax(scores))]["epoch"]
     assert torch.load(tmp_path / "m" / "best.pt", weights_only=True)["epoch"] == m["best_epoch"]
+    assert "by the mean of the validation macro-F1s of fault_type and severity" in (
+        tmp_path / "m" / "report.md").read_text()
     s = run(train_cfg(dataset, tmp_path / "s", "trainer.max_epochs=4", "trainer.patience=4",
                       "trainer.monitor=severity"))  # here its best epoch is not fault type's
     severity = [e["val_severity_macro_f1"] for e in s["history"]]
@@ -79,7 +81,7 @@ def test_the_checkpoint_follows_the_monitored_tasks(dataset, tmp_path):
     assert s["best_epoch"] == s["history"][int(np.argmax(severity))]["epoch"]
     # the best score so far is of another metric: resuming under another monitor is refused
     with pytest.raises(ParameterError, match=r"another trainer.monitor.*"
-                       r"trainer.monitor=\['fault_type', 'severity'\] to resume"):
+                       r"trainer.monitor=\[fault_type,severity\] to resume"):
         run(train_cfg(dataset, tmp_path / "m", "trainer.max_epochs=5",
                       "trainer.monitor=fault_type"))
     # the same tasks in another order are the same mean: it resumes

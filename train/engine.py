@@ -96,6 +96,14 @@ def _monitored_tasks(cfg) -> list:
     return tasks
 
 
+def _monitor_words(cfg) -> str:
+    """How the report says what chose the checkpoint."""
+    tasks = _monitored_tasks(cfg)
+    if len(tasks) == 1:
+        return f"by the validation macro-F1 of {tasks[0]}"
+    return f"by the mean of the validation macro-F1s of {' and '.join(tasks)}"
+
+
 def _loader(ds, batch_size, shuffle, num_workers, seed, sampler=None):
     g = torch.Generator()
     g.manual_seed(seed)
@@ -630,8 +638,9 @@ def _check_resumable(ck, cfg, meta, last) -> None:
             # the best score so far is of the metric it was trained on (a mean: in any order)
             ("trainer.monitor", sorted(_monitored_tasks(cfg)), sorted(_monitored_tasks(saved)))):
         if now != before:
-            hint = (f"trainer.monitor={before[0] if len(before) == 1 else before} to resume "
-                    "it, " if key == "trainer.monitor" else "")
+            hint = ("trainer.monitor=" + (before[0] if len(before) == 1 else
+                                          "[" + ",".join(before) + "]") + " to resume it, "
+                    if key == "trainer.monitor" else "")
             raise ParameterError(
                 f"{last} was trained with another {key} ({before} against {now} now): {hint}"
                 "choose another output_dir, or trainer.resume=false to start afresh there")
@@ -869,8 +878,7 @@ def _finish(cfg, path, out_dir: Path, metrics: dict) -> None:
 
 def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
     lines = ["# Training report", "", f"Model `{cfg.model._target_}`, data `{cfg.data.path}`, "
-             f"seed {cfg.seed}; best epoch {metrics['best_epoch']} (by the mean of the validation "
-             f"macro-F1s of {' and '.join(_monitored_tasks(cfg))}).", "",
+             f"seed {cfg.seed}; best epoch {metrics['best_epoch']} ({_monitor_words(cfg)}).", "",
              "| evaluation set | fault type acc. | fault type macro-F1 | severity macro-F1 | "
              "location acc. | feature baseline acc. |", "|---|---|---|---|---|---|"]
     base = metrics.get("baseline_fault_type_accuracy", {})
