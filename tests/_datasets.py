@@ -29,7 +29,8 @@ def read_dataset(path):
 
 
 def tiny_training_dataset(folder):
-    """16 instances x 2 windows of 1024 samples, clean domain: 16 train, 8 val, 8 test."""
+    """16 instances x 2 windows of 1024 samples, clean domain; the splits are drawn per instance
+    (fractions 0.5, 0.25, 0.25): 22 train, 2 val and 8 test windows."""
     path = Path(folder) / "d.h5"
     run(compose_datagen(path, *TINY_TRAINING))
     return path

@@ -90,6 +90,35 @@ def test_the_checkpoint_follows_the_monitored_tasks(dataset, tmp_path):
     assert [e["epoch"] for e in again["history"]] == [0, 1, 2, 3, 4]
 
 
+def test_a_training_subset_for_learning_curves(dataset, tmp_path):
+    from train.data import channel_statistics, split_indices
+    from train.engine import _training_subset
+    full = split_indices(dataset, "train")
+    five = _training_subset(train_cfg(dataset, tmp_path / "x", "data.train_windows=5"), full)
+    nine = _training_subset(train_cfg(dataset, tmp_path / "x", "data.train_windows=9"), full)
+    other = _training_subset(train_cfg(dataset, tmp_path / "x", "data.train_windows=5",
+                                       "seed=1"), full)
+    assert five.size == 5 and np.all(np.diff(five) > 0) and set(five) <= set(full)
+    assert set(five) <= set(nine)  # nested for one seed
+    assert not np.array_equal(five, other)  # another seed, another subset
+    assert np.array_equal(_training_subset(train_cfg(dataset, tmp_path / "x"), full), full)
+    m = run(train_cfg(dataset, tmp_path / "s", "data.train_windows=5", "trainer.max_epochs=1",
+                      "baseline=true"))
+    assert m["train_windows"] == 5
+    assert "random 5 windows of the training split" in (tmp_path / "s" / "report.md").read_text()
+    ck = torch.load(tmp_path / "s" / "best.pt", weights_only=True)
+    mean, std = channel_statistics(dataset, five)  # the statistics of the subset, not the split
+    assert np.allclose(ck["mean"], mean) and np.allclose(ck["std"], std)
+    assert not np.allclose(ck["mean"], channel_statistics(dataset, full)[0])
+    # a resume on another subset would mix two training sets
+    with pytest.raises(ParameterError, match="another data.train_windows"):
+        run(train_cfg(dataset, tmp_path / "s", "data.train_windows=9", "trainer.max_epochs=2"))
+    with pytest.raises(ParameterError, match=f"data.train_windows must be at most the training "
+                                             f"split's {full.size} windows"):
+        run(train_cfg(dataset, tmp_path / "t", f"data.train_windows={full.size + 1}"))
+    assert not (tmp_path / "t").exists()
+
+
 def test_cosine_schedule_and_its_resume(dataset, tmp_path):
     import math
     over = ("scheduler=cosine", "optim.lr=0.01", "scheduler.eta_min=0.001",
@@ -1021,6 +1050,7 @@ def test_evaluate_refuses_a_dataset_or_checkpoint_that_does_not_fit(trained, dat
                                    "fault_type, severity, location, got fault_tipe"),
     ("trainer.monitor=[]", "trainer.monitor must be one or more distinct tasks"),
     ("trainer.loss_weights.severity=0", "trainer.monitor includes severity, whose loss weight"),
+    ("data.train_windows=0", "data.train_windows must be an integer >= 1"),
 ])
 def test_training_config_values_are_checked(dataset, tmp_path, override, words):
     with pytest.raises(ParameterError, match=words):

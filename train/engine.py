@@ -61,7 +61,7 @@ def _check_training_config(cfg) -> None:
 
     for name, minimum in (("trainer.max_epochs", 1), ("trainer.patience", 1),
                           ("data.batch_size", 1), ("data.num_workers", 0),
-                          ("trainer.noise_realisations", 1)):
+                          ("trainer.noise_realisations", 1), ("data.train_windows", 1)):
         value = OmegaConf.select(cfg, name)
         if value is not None:
             check_integer(name, value, minimum=minimum)
@@ -478,8 +478,9 @@ def _plot_by_snr(by_snr: dict, path: Path, title: str):
     plt.close(fig)
 
 
-def _baseline(path_train, splits_eval, seed):
-    """Condition indicators of gearsim.signals with a random forest, on the same splits."""
+def _baseline(path_train, splits_eval, seed, train_idx=None):
+    """Condition indicators of gearsim.signals with a random forest, on the same splits
+    (trained on ``train_idx``, by default the whole training split)."""
     import h5py
     from sklearn.ensemble import RandomForestClassifier
 
@@ -498,7 +499,7 @@ def _baseline(path_train, splits_eval, seed):
                             *[float(np.log(b.mean() + 1e-30)) for b in bands]])
         return np.array(out)
 
-    tr = split_indices(path_train, "train")
+    tr = split_indices(path_train, "train") if train_idx is None else train_idx
     with h5py.File(path_train, "r") as f:
         y = f["labels/fault_type"][()][tr]
     clf = RandomForestClassifier(n_estimators=200, random_state=seed, n_jobs=-1)
@@ -621,6 +622,30 @@ def _comparable_model(model: dict) -> dict:
     return out
 
 
+def _training_subset(cfg, train_idx):
+    """``data.train_windows``: the first N windows of a seeded random permutation of the
+    training split, in the split's order (learning curves: for one seed the subsets are nested,
+    the smaller inside the larger); ``null`` keeps the whole split. The normalisation
+    statistics and the feature baseline use the same subset."""
+    from gearsim._validation import check_integer
+
+    n = OmegaConf.select(cfg, "data.train_windows", default=None)
+    if n is None:
+        return train_idx
+    check_integer("data.train_windows", n, minimum=1)
+    if int(n) > train_idx.size:
+        raise ParameterError(f"data.train_windows must be at most the training split's "
+                             f"{train_idx.size} windows of {cfg.data.path}, got {n}")
+    order = np.random.default_rng([int(cfg.seed), TRAIN_SUBSET_STREAM]).permutation(
+        train_idx.size)
+    return train_idx[np.sort(order[:int(n)])]
+
+
+#: second word of the seed of data.train_windows' permutation (its own stream beside the
+#: training's)
+TRAIN_SUBSET_STREAM = 0x5E7
+
+
 def _check_resumable(ck, cfg, meta, last) -> None:
     """A ``last.pt`` of another model, dataset layout or schema is a clear error, not a
     state-dict mismatch; what may change on resume: epochs, patience, augmentation, schedule."""
@@ -633,6 +658,8 @@ def _check_resumable(ck, cfg, meta, last) -> None:
              _comparable_model(OmegaConf.to_container(saved.get("model", {}), resolve=True))),
             ("in_channels", meta["in_channels"], ck.get("in_channels")),
             ("window_samples", meta["window_samples"], ck.get("window_samples")),
+            ("data.train_windows", OmegaConf.select(cfg, "data.train_windows", default=None),
+             OmegaConf.select(saved, "data.train_windows", default=None)),
             ("heads (trainer.loss_weights.fault_size on or off)", meta["classes"],
              ck.get("classes")),
             # the best score so far is of the metric it was trained on (a mean: in any order)
@@ -698,8 +725,6 @@ def run(cfg) -> dict:
 
 def _run(cfg, ctx) -> dict:
     out_dir = Path(cfg.output_dir)
-    if ctx.is_main:
-        out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     device = ctx.device
@@ -707,7 +732,10 @@ def _run(cfg, ctx) -> dict:
         torch.use_deterministic_algorithms(True)
     path = cfg.data.path
     info = check_dataset(path)
-    tr_idx = split_indices(path, "train")
+    split_train = split_indices(path, "train")
+    tr_idx = _training_subset(cfg, split_train)
+    if ctx.is_main:  # after the checks that need only the config and the dataset
+        out_dir.mkdir(parents=True, exist_ok=True)
     mean, std = channel_statistics(path, tr_idx)
     augment = OmegaConf.to_container(cfg.data.augment) if cfg.data.augment else None
     # an encoder's angle (rad) reaches the model as it is: no normalisation, no noise or gain
@@ -762,7 +790,8 @@ def _run(cfg, ctx) -> dict:
             "in_channels": len(info["channels"]), "window_samples": info["samples"],
             "mean": [float(v) for v in mean], "std": [float(v) for v in std],
             "class_names": {t: list(CLASS_NAMES[t]) for t in TASKS},
-            "sample_rate": info["sample_rate"], "speed_range_rpm": _speed_range(path)}
+            "sample_rate": info["sample_rate"], "speed_range_rpm": _speed_range(path),
+            "train_windows": [int(tr_idx.size), int(split_train.size)]}
     if size_scales is not None:  # what the fault-size head's 0..1 outputs are fractions of
         meta["fault_size_scales"] = {k: float(v) for k, v in zip(SIZE_TARGETS, size_scales)}
     start_epoch, best, best_epoch, history, stale = 0, -math.inf, -1, [], 0
@@ -840,6 +869,7 @@ def _run(cfg, ctx) -> dict:
             print(f"early stop: no improvement for {stale} epochs")
             break
     metrics = {"best_epoch": best_epoch, "history": history,
+               "train_windows": int(tr_idx.size),
                "train_windows_per_second": n_train / t_train if t_train else None}
     ctx.barrier()  # every rank done training and the last checkpoint written
     if ctx.is_main:  # the other ranks leave now rather than idle past the group's timeout
@@ -871,14 +901,19 @@ def _finish(cfg, path, out_dir: Path, metrics: dict) -> None:
     for name, (p, split) in evals.items():
         metrics[name] = evaluate(out_dir / "best.pt", p, split, out_dir=out_dir)
     if cfg.baseline:
-        metrics["baseline_fault_type_accuracy"] = _baseline(path, evals, cfg.seed)
+        metrics["baseline_fault_type_accuracy"] = _baseline(
+            path, evals, cfg.seed, _training_subset(cfg, split_indices(path, "train")))
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     _report(out_dir, metrics, evals, cfg)
 
 
 def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
     lines = ["# Training report", "", f"Model `{cfg.model._target_}`, data `{cfg.data.path}`, "
-             f"seed {cfg.seed}; best epoch {metrics['best_epoch']} ({_monitor_words(cfg)}).", "",
+             f"seed {cfg.seed}; best epoch {metrics['best_epoch']} ({_monitor_words(cfg)})"
+             + (f"; trained on a random {metrics['train_windows']} windows of the training "
+                f"split (data.train_windows)"
+                if OmegaConf.select(cfg, "data.train_windows", default=None) is not None
+                else "") + ".", "",
              "| evaluation set | fault type acc. | fault type macro-F1 | severity macro-F1 | "
              "location acc. | feature baseline acc. |", "|---|---|---|---|---|---|"]
     base = metrics.get("baseline_fault_type_accuracy", {})
