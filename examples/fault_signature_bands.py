@@ -8,7 +8,7 @@ without the fault; the difference of the housing acceleration is the fault's sig
 its energy per frequency band, and the share above the low-pass of ``tsa_cnn``'s order
 tracking (``train.models.order_track``: 0.8 of the lower of the raw and the angle-domain
 Nyquist rates) for 40 and 60 grid points per tooth mesh. At 800 rpm the 40-point grid
-low-passes at 5.5 kHz, below the acquisition band's 8 kHz and across the third housing mode
+low-passes at 5.55 kHz, below the acquisition band's 8 kHz and across the third housing mode
 (docs/training.md, "A finer order-tracking grid").
 """
 
@@ -18,15 +18,14 @@ import numpy as np
 
 import gearsim
 
-SAMPLE_RATE = 20_000.0  # Hz
 CUTOFF = 0.8            # of the lower Nyquist rate, as train.models.order_track
 EDGES = np.array([0, 1, 2, 3, 4, 5, 5.5, 6, 7, 8, 10]) * 1e3  # Hz
 
 
-def tracking_low_pass(rpm, teeth, samples_per_mesh):
-    """Low-pass of the order tracking (Hz) at a pinion speed (rpm)."""
+def tracking_low_pass(rpm, teeth, samples_per_mesh, sample_rate):
+    """Low-pass of the order tracking (Hz) at a pinion speed (rpm) and a raw sample rate (Hz)."""
     grid_rate = rpm / 60.0 * teeth * samples_per_mesh
-    return CUTOFF * min(SAMPLE_RATE, grid_rate) / 2.0
+    return CUTOFF * min(sample_rate, grid_rate) / 2.0
 
 
 def main():
@@ -37,14 +36,15 @@ def main():
               "crack 0.5 mm": [gearsim.Crack("pinion", 3, depth=0.5e-3)]}
     for rpm in (800.0, 1000.0, 1200.0):
         op = gearsim.Operating(speed_rpm=rpm, load_torque=30.0)
-        healthy = gearsim.simulate(pair, op, (), duration=1.0).housing_acceleration
-        lows = {n: tracking_low_pass(rpm, pair.pinion.teeth, n) for n in (40, 60)}
+        reference = gearsim.simulate(pair, op, (), duration=1.0)
+        healthy, rate = reference.housing_acceleration, reference.sample_rate
+        lows = {n: tracking_low_pass(rpm, pair.pinion.teeth, n, rate) for n in (40, 60)}
         print(f"{rpm:.0f} rpm: tracking low-pass {lows[40] / 1e3:.2f} kHz at 40 points per "
               f"mesh, {lows[60] / 1e3:.2f} kHz at 60")
         for name, f in faults.items():
             x = gearsim.simulate(pair, op, f, duration=1.0).housing_acceleration
             power = np.abs(np.fft.rfft(x - healthy)) ** 2
-            freq = np.fft.rfftfreq(x.size, 1.0 / SAMPLE_RATE)
+            freq = np.fft.rfftfreq(x.size, 1.0 / rate)
             share = power / power.sum()
             band = np.bincount(np.clip(np.searchsorted(EDGES, freq, side="right") - 1, 0,
                                        EDGES.size - 2), weights=share, minlength=EDGES.size - 1)

@@ -90,7 +90,7 @@ def test_the_checkpoint_follows_the_monitored_tasks(dataset, tmp_path):
     assert [e["epoch"] for e in again["history"]] == [0, 1, 2, 3, 4]
 
 
-def test_a_training_subset_for_learning_curves(dataset, tmp_path):
+def test_a_training_subset_for_learning_curves(dataset, tmp_path, monkeypatch):
     from train.data import channel_statistics, split_indices
     from train.engine import _training_subset
     full = split_indices(dataset, "train")
@@ -102,17 +102,28 @@ def test_a_training_subset_for_learning_curves(dataset, tmp_path):
     assert set(five) <= set(nine)  # nested for one seed
     assert not np.array_equal(five, other)  # another seed, another subset
     assert np.array_equal(_training_subset(train_cfg(dataset, tmp_path / "x"), full), full)
+    import train.engine as engine
+    baseline_on = []
+
+    def baseline(path, evals, seed, train_idx=None):
+        baseline_on.append(train_idx)
+        return {name: 0.5 for name in evals}
+
+    monkeypatch.setattr(engine, "_baseline", baseline)
     m = run(train_cfg(dataset, tmp_path / "s", "data.train_windows=5", "trainer.max_epochs=1",
                       "baseline=true"))
-    assert m["train_windows"] == 5
-    assert "random 5 windows of the training split" in (tmp_path / "s" / "report.md").read_text()
+    assert m["train_windows"] == 5 and np.array_equal(baseline_on[0], five)
+    assert (f"random 5 of the training split's {full.size} windows"
+            in (tmp_path / "s" / "report.md").read_text())
     ck = torch.load(tmp_path / "s" / "best.pt", weights_only=True)
     mean, std = channel_statistics(dataset, five)  # the statistics of the subset, not the split
     assert np.allclose(ck["mean"], mean) and np.allclose(ck["std"], std)
     assert not np.allclose(ck["mean"], channel_statistics(dataset, full)[0])
     # a resume on another subset would mix two training sets
-    with pytest.raises(ParameterError, match="another data.train_windows"):
-        run(train_cfg(dataset, tmp_path / "s", "data.train_windows=9", "trainer.max_epochs=2"))
+    for other in ("data.train_windows=9", "seed=1"):  # another N, or another draw of it
+        with pytest.raises(ParameterError, match=r"another training subset \(data.train_windows"):
+            run(train_cfg(dataset, tmp_path / "s", "data.train_windows=5", "trainer.max_epochs=2",
+                          other))
     with pytest.raises(ParameterError, match=f"data.train_windows must be at most the training "
                                              f"split's {full.size} windows"):
         run(train_cfg(dataset, tmp_path / "t", f"data.train_windows={full.size + 1}"))

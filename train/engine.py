@@ -11,6 +11,7 @@ the schema.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import math
 import time
@@ -658,8 +659,9 @@ def _check_resumable(ck, cfg, meta, last) -> None:
              _comparable_model(OmegaConf.to_container(saved.get("model", {}), resolve=True))),
             ("in_channels", meta["in_channels"], ck.get("in_channels")),
             ("window_samples", meta["window_samples"], ck.get("window_samples")),
-            ("data.train_windows", OmegaConf.select(cfg, "data.train_windows", default=None),
-             OmegaConf.select(saved, "data.train_windows", default=None)),
+            # another N, or another seed's draw of it: two training sets mixed
+            ("training subset (data.train_windows, seed)", meta["train_subset"],
+             ck.get("train_subset")),
             ("heads (trainer.loss_weights.fault_size on or off)", meta["classes"],
              ck.get("classes")),
             # the best score so far is of the metric it was trained on (a mean: in any order)
@@ -734,8 +736,6 @@ def _run(cfg, ctx) -> dict:
     info = check_dataset(path)
     split_train = split_indices(path, "train")
     tr_idx = _training_subset(cfg, split_train)
-    if ctx.is_main:  # after the checks that need only the config and the dataset
-        out_dir.mkdir(parents=True, exist_ok=True)
     mean, std = channel_statistics(path, tr_idx)
     augment = OmegaConf.to_container(cfg.data.augment) if cfg.data.augment else None
     # an encoder's angle (rad) reaches the model as it is: no normalisation, no noise or gain
@@ -781,6 +781,8 @@ def _run(cfg, ctx) -> dict:
         raise
     model = model.to(device)
     _check_order_tracking(model, info, _speed_range(path))
+    if ctx.is_main:  # after the checks of the config against the dataset and the model
+        out_dir.mkdir(parents=True, exist_ok=True)
     model = ctx.wrap(model, find_unused_parameters=min(weights.values()) <= 0)
     optimizer = instantiate(cfg.optim)(params=model.parameters())
     scheduler = _scheduler(cfg, optimizer)
@@ -791,7 +793,11 @@ def _run(cfg, ctx) -> dict:
             "mean": [float(v) for v in mean], "std": [float(v) for v in std],
             "class_names": {t: list(CLASS_NAMES[t]) for t in TASKS},
             "sample_rate": info["sample_rate"], "speed_range_rpm": _speed_range(path),
-            "train_windows": [int(tr_idx.size), int(split_train.size)]}
+            "train_windows": [int(tr_idx.size), int(split_train.size)],
+            # which windows a data.train_windows subset holds (None: the whole split)
+            "train_subset": (None if tr_idx.size == split_train.size else
+                             hashlib.sha256(np.ascontiguousarray(tr_idx, dtype=np.int64)
+                                            .tobytes()).hexdigest()[:16])}
     if size_scales is not None:  # what the fault-size head's 0..1 outputs are fractions of
         meta["fault_size_scales"] = {k: float(v) for k, v in zip(SIZE_TARGETS, size_scales)}
     start_epoch, best, best_epoch, history, stale = 0, -math.inf, -1, [], 0
@@ -869,11 +875,11 @@ def _run(cfg, ctx) -> dict:
             print(f"early stop: no improvement for {stale} epochs")
             break
     metrics = {"best_epoch": best_epoch, "history": history,
-               "train_windows": int(tr_idx.size),
+               "train_windows": int(tr_idx.size), "train_split_windows": int(split_train.size),
                "train_windows_per_second": n_train / t_train if t_train else None}
     ctx.barrier()  # every rank done training and the last checkpoint written
     if ctx.is_main:  # the other ranks leave now rather than idle past the group's timeout
-        _finish(cfg, path, out_dir, metrics)
+        _finish(cfg, path, out_dir, metrics, tr_idx)
     return metrics
 
 
@@ -893,7 +899,7 @@ def _one_turn(model):
             model.eval_turns = turns
 
 
-def _finish(cfg, path, out_dir: Path, metrics: dict) -> None:
+def _finish(cfg, path, out_dir: Path, metrics: dict, train_idx) -> None:
     """Final evaluations (of best.pt), the feature baseline, metrics.json and report.md."""
     evals = {"test": (path, "test")}
     for extra in cfg.data.extra_eval or []:
@@ -901,8 +907,7 @@ def _finish(cfg, path, out_dir: Path, metrics: dict) -> None:
     for name, (p, split) in evals.items():
         metrics[name] = evaluate(out_dir / "best.pt", p, split, out_dir=out_dir)
     if cfg.baseline:
-        metrics["baseline_fault_type_accuracy"] = _baseline(
-            path, evals, cfg.seed, _training_subset(cfg, split_indices(path, "train")))
+        metrics["baseline_fault_type_accuracy"] = _baseline(path, evals, cfg.seed, train_idx)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     _report(out_dir, metrics, evals, cfg)
 
@@ -910,8 +915,8 @@ def _finish(cfg, path, out_dir: Path, metrics: dict) -> None:
 def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
     lines = ["# Training report", "", f"Model `{cfg.model._target_}`, data `{cfg.data.path}`, "
              f"seed {cfg.seed}; best epoch {metrics['best_epoch']} ({_monitor_words(cfg)})"
-             + (f"; trained on a random {metrics['train_windows']} windows of the training "
-                f"split (data.train_windows)"
+             + (f"; trained on a random {metrics['train_windows']} of the training split's "
+                f"{metrics['train_split_windows']} windows (data.train_windows)"
                 if OmegaConf.select(cfg, "data.train_windows", default=None) is not None
                 else "") + ".", "",
              "| evaluation set | fault type acc. | fault type macro-F1 | severity macro-F1 | "
