@@ -793,7 +793,6 @@ def _run(cfg, ctx) -> dict:
             "mean": [float(v) for v in mean], "std": [float(v) for v in std],
             "class_names": {t: list(CLASS_NAMES[t]) for t in TASKS},
             "sample_rate": info["sample_rate"], "speed_range_rpm": _speed_range(path),
-            "train_windows": [int(tr_idx.size), int(split_train.size)],
             # which windows a data.train_windows subset holds (None: the whole split)
             "train_subset": (None if tr_idx.size == split_train.size else
                              hashlib.sha256(np.ascontiguousarray(tr_idx, dtype=np.int64)
