@@ -278,11 +278,16 @@ def test_evaluation_breaks_the_accuracy_down_by_severity_and_snr(trained, datase
     import sys
     out = subprocess.run(
         [sys.executable, "-m", "train.evaluate", f"checkpoint={trained}", f"data.path={noisy}",
-         "data.split=test", f"hydra.run.dir={tmp_path / 'h'}"], cwd=ROOT, capture_output=True,
-        text=True, check=True).stdout.strip().splitlines()
+         "data.split=test", f"hydra.run.dir={tmp_path / 'h'}", f"out_dir={tmp_path / 'cli'}"],
+        cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip().splitlines()
     printed = [json.loads(line) for line in out[-3:]]
     assert printed[0]["fault_type"]["accuracy"] == pytest.approx(m["fault_type"]["accuracy"])
     assert printed[1]["by_snr"]["rows"] == rows
+    # and with out_dir all of it in a file, with what it was measured on
+    written = json.loads((tmp_path / "cli" / "metrics_noisy_test.json").read_text())
+    assert written["by_snr"]["rows"] == rows
+    assert written["fault_type"]["confusion"] == m["fault_type"]["confusion"]
+    assert written["checkpoint"] == [str(trained)] and written["split"] == "test"
     assert printed[2]["by_arrangement"] == m["by_arrangement"]
 
     truth = {"fault_type": np.array([0, 1, 1, 2, 2, 3]), "severity": np.array([0, 1, 1, 1, 2, 2])}
@@ -673,6 +678,101 @@ def test_synchronous_averages_put_each_fault_on_its_own_shaft():
                             pinion_teeth="auto", gear_teeth=31)
 
 
+def test_averages_use_every_revolution_a_window_holds():
+    # max_pinion_revolutions / max_gear_revolutions: a window at 1500 rpm holds 20.5 pinion
+    # revolutions, one at 1000 rpm 13.7; with fixed counts (10 and 8) both average 10 pinion
+    # and 8 gear revolutions, with maxima (20 and 16) each every whole revolution it holds, up
+    # to those, so the noise power left in its averages falls as one over its revolutions
+    from train.models import SynchronousAverages
+    n, fs = 16384, 20_000.0
+    common = dict(in_channels=2, classes={"fault_type": 4},
+                  inner={"_target_": "train.models.WDCNN", "standardise": False},
+                  pinion_teeth=26, gear_teeth=31, pinion_revolutions=10, gear_revolutions=8)
+    fixed = SynchronousAverages(**common)
+    free = SynchronousAverages(**common, max_pinion_revolutions=20, max_gear_revolutions=16)
+    assert free.variable_revolutions and not fixed.variable_revolutions
+    assert free.pinion_revolutions_needed == fixed.pinion_revolutions_needed
+    rng = np.random.default_rng(0)
+    clean, noise = [], []
+    for rpm in (1500.0, 1000.0):
+        x, _ = _encoder_window({26 * k: 1.0 / k for k in range(1, 5)} | {1: 0.5, 3: 0.3},
+                               rpm=rpm, n=n, chirp=0.0)
+        clean.append(x[0])
+        y = x[0].copy()
+        y[0] = rng.normal(0, 1.0, n).astype(np.float32)
+        noise.append(y)
+    clean, noise = torch.from_numpy(np.stack(clean)), torch.from_numpy(np.stack(noise))
+    left = {}
+    for name, m in (("fixed", fixed), ("free", free)):
+        # a window of white noise alone (in units of its RMS): what is left of it in the
+        # averages; and the cached front end gives the same averages (training on it is
+        # training on these)
+        pn, gn = m.averages(noise)
+        left[name] = (pn[:, 0].pow(2).mean(-1), gn[:, 0].pow(2).mean(-1))
+        cached = m.from_front_end(m.front_end(noise))
+        torch.testing.assert_close(cached["pinion"], pn[:, ::2], atol=2e-5, rtol=1e-4)
+        torch.testing.assert_close(cached["gear"], gn[:, ::2], atol=2e-5, rtol=1e-4)
+        # a pinion-periodic signal: the same average either way, to the RMS over part of a
+        # revolution (the gear's average differs: the pinion's orders 1 and 3 average down
+        # there with its revolutions)
+        pc = m.averages(clean)[0]
+        if name == "fixed":
+            pc_fixed = pc
+    assert float((pc - pc_fixed).norm() / pc_fixed.norm()) < 0.01
+    # 1500 rpm: 20 pinion and 16 gear revolutions (the maxima) instead of 10 and 8; 1000 rpm:
+    # 13 and 11 (20.5 x 2/3 and 20.5 x 2/3 x 26/31 whole ones), in noise power
+    expected_pinion = np.array([10 / 20, 10 / 13])
+    expected_gear = np.array([8 / 16, 8 / 11])
+    ratio_pinion = (left["free"][0] / left["fixed"][0]).numpy()
+    ratio_gear = (left["free"][1] / left["fixed"][1]).numpy()
+    np.testing.assert_allclose(ratio_pinion, expected_pinion, rtol=0.15)
+    np.testing.assert_allclose(ratio_gear, expected_gear, rtol=0.15)
+    for bad, match in ((dict(max_pinion_revolutions=9), "max_pinion_revolutions must be an "
+                        "integer >= 10"), (dict(max_gear_revolutions=7.5), "max_gear_revol"),
+                       (dict(max_pinion_revolutions="auto"), "resolved from the dataset")):
+        with pytest.raises(ValueError, match=match):
+            SynchronousAverages(**common, **bad)
+
+
+def test_the_noise_floor_of_a_residual_is_the_noise_whatever_its_level():
+    # white noise of standard deviation 0.01 or 3 under run-out lines 100 times stronger:
+    # the floor is the noise's standard deviation (Rayleigh median), so in its units a
+    # residual's noise has unit RMS at any SNR, and a burst's height there grows with the SNR
+    from train.models import SynchronousAverages, clip_lines, noise_floor
+    rng = np.random.default_rng(0)
+    n, teeth = 26 * 40, 26
+    angle = 2 * np.pi * np.arange(n) / n
+    for sigma in (0.01, 3.0):
+        noise = rng.normal(0, sigma, (64, 1, n))
+        lines = 100 * sigma * (np.cos(angle) + 0.5 * np.cos(3 * angle + 1.0))
+        r = torch.from_numpy(noise + lines)
+        floor = noise_floor(r, teeth)
+        assert floor.shape == (64, 1, 1)
+        assert float(floor.mean()) == pytest.approx(sigma, rel=0.02)
+        assert float(floor.std() / floor.mean()) < 0.05
+        z = clip_lines(torch.from_numpy(noise), teeth) / floor
+        assert float(z.pow(2).mean().sqrt()) == pytest.approx(1.0, abs=0.05)
+    m = SynchronousAverages(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN",
+                                                  "standardise": False},
+                            pinion_teeth=26, gear_teeth=31, pinion_revolutions=1,
+                            gear_revolutions=1, clipped_residual=True,
+                            noise_scaled_residual=True)
+    burst = torch.zeros(1, 1, n, dtype=torch.float64)
+    burst[..., 500:510] = 1.0
+    height = {}
+    for sigma in (0.3, 0.03):
+        tsa = burst + torch.from_numpy(rng.normal(0, sigma, (1, 1, n)))
+        parts = m._with_residual(tsa)
+        assert parts.shape == (1, 4, n)  # average, residual, clipped, clipped in noise units
+        torch.testing.assert_close(parts[:, 3:], parts[:, 2:3] / noise_floor(parts[:, 1:2], 26))
+        height[sigma] = float(parts[0, 3, 500:510].mean())
+    # at 0.3 the noise holds most orders: the burst, less its share of the mesh average
+    # (1/26), in units of the noise; at 0.03 the burst outweighs the noise in most orders and
+    # lifts the floor (to 0.1 instead of 0.03), so it stands 10 floors high, not 32
+    assert height[0.3] == pytest.approx((1 - 1 / 26) / 0.3, rel=0.25)
+    assert 2 * height[0.3] < height[0.03] < 0.5 * (1 - 1 / 26) / 0.03
+
+
 def test_turned_evaluation_does_not_depend_on_where_the_window_began():
     # with eval_turns=k the logits are the mean over k equal turns of both averages, so a
     # window that begins k-th of a revolution later (its averages turned by that much) gets
@@ -784,6 +884,16 @@ def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(encoder
     assert "pinion_revolutions: 1" in ck["config"] and "gear_revolutions: 1" in ck["config"]
     again = evaluate(tmp_path / "s" / "best.pt", data, "test")
     assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]
+    # max_*_revolutions=auto: what a window at the fastest speed spans (2.05 pinion
+    # revolutions at 1200 rpm; 1.7 of the gear: never fewer than the fixed count, 1)
+    from datagen.schema import check_dataset
+    from train.engine import _resolve_revolutions, _resolve_teeth
+    cfg = train_cfg(data, tmp_path / "x", "model=tsa_cnn", "model.max_pinion_revolutions=auto",
+                    "model.max_gear_revolutions=auto")
+    _resolve_teeth(cfg, data)
+    _resolve_revolutions(cfg, check_dataset(data), data)
+    assert (cfg.model.pinion_revolutions, cfg.model.max_pinion_revolutions) == (1, 2)
+    assert (cfg.model.gear_revolutions, cfg.model.max_gear_revolutions) == (1, 1)
 
 
 def test_factorised_fault_type_is_two_part_detectors():

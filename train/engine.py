@@ -242,7 +242,8 @@ def load_checkpoint(path, map_location="cpu"):
 
 def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
              eval_turns=None) -> dict:
-    """Metrics of a checkpoint on a dataset split; figures written to ``out_dir`` if given.
+    """Metrics of a checkpoint on a dataset split; with ``out_dir`` the figures and every
+    window's predictions (``predictions_<dataset>_<split>.csv``) written there.
 
     ``checkpoint`` may be a sequence of checkpoints: an ensemble, whose class probabilities
     are the mean of the members' (each with its own normalisation statistics); the metrics
@@ -525,14 +526,20 @@ def _averaged_revolutions(info, speed_range_rpm) -> float:
 def _resolve_revolutions(cfg, info, path) -> None:
     """``model.pinion_revolutions`` / ``model.gear_revolutions``: ``auto`` becomes every whole
     revolution of that shaft the slowest window holds (:func:`_averaged_revolutions`), so the
-    averages use all of a window: the noise power falls with the number of revolutions."""
+    averages use all of a window: the noise power falls with the number of revolutions.
+    ``model.max_pinion_revolutions`` / ``model.max_gear_revolutions``: ``auto`` becomes the
+    revolutions a window at the fastest instance speed spans (a faster window's averages are
+    capped there), never fewer than the fixed counts."""
     keys = [k for k in ("pinion_revolutions", "gear_revolutions")
             if cfg.model.get(k) == "auto"]
-    if not keys:
+    most = [k for k in ("max_pinion_revolutions", "max_gear_revolutions")
+            if cfg.model.get(k) == "auto"]
+    if not keys and not most:
         return
-    revs = _averaged_revolutions(info, _speed_range(path))
-    ratio = {"pinion_revolutions": 1.0,
-             "gear_revolutions": int(cfg.model.pinion_teeth) / int(cfg.model.gear_teeth)}
+    speeds = _speed_range(path)
+    revs = _averaged_revolutions(info, speeds)
+    gear_ratio = int(cfg.model.pinion_teeth) / int(cfg.model.gear_teeth)
+    ratio = {"pinion_revolutions": 1.0, "gear_revolutions": gear_ratio}
     for key in keys:
         n = int(math.floor(revs * ratio[key]))
         if n < 1:
@@ -540,6 +547,15 @@ def _resolve_revolutions(cfg, info, path) -> None:
                                  f"holds less than one revolution at the slowest speed; "
                                  f"generate longer windows (window_samples, record_duration)")
         OmegaConf.update(cfg, f"model.{key}", n)
+    if most:
+        if not math.isfinite(speeds[1]):
+            raise ParameterError(f"{path} records no instance speeds, so model.{most[0]}=auto "
+                                 f"cannot be resolved: give a number or null")
+        fastest = info["samples"] / info["sample_rate"] * speeds[1] / 60.0
+        for key in most:
+            least = int(cfg.model[key[4:]])
+            n = int(math.floor(fastest * ratio[key[4:]]))
+            OmegaConf.update(cfg, f"model.{key}", max(least, n))
 
 
 def _check_order_tracking(model, info, speed_range_rpm):
@@ -605,7 +621,8 @@ def _speed_range(path) -> list:
 
 #: model keys added after checkpoints were written, with the value that reproduces what those
 #: checkpoints did: a saved config without one reads as having it (resume, evaluation)
-LATER_MODEL_KEYS = {"padding": "zeros"}
+LATER_MODEL_KEYS = {"padding": "zeros", "max_pinion_revolutions": None,
+                    "max_gear_revolutions": None, "noise_scaled_residual": False}
 #: model keys that only the evaluation reads: they may change on resume
 EVALUATION_ONLY_MODEL_KEYS = ("eval_turns",)
 

@@ -2,14 +2,16 @@
 
 ``checkpoint=[A,B,...]`` evaluates the ensemble of those checkpoints (mean class
 probabilities). With ``out_dir=DIR`` the confusion matrices and breakdowns are written there as
-figures, and every window's predictions and class probabilities as
-``predictions_<dataset>_<split>.csv``. ``eval_turns=K`` makes a synchronous-average model
+figures, every window's predictions and class probabilities as
+``predictions_<dataset>_<split>.csv`` and all the metrics printed here (and the per-class ones)
+as ``metrics_<dataset>_<split>.json``. ``eval_turns=K`` makes a synchronous-average model
 (``model=tsa_cnn``) average its logits over K equal turns of its averages instead of the number
 its checkpoint was trained with (``SynchronousAverages.eval_turns``; checkpoints from before
 the option evaluate with one).
 """
 
 import json
+from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
@@ -28,6 +30,11 @@ def main(cfg: DictConfig) -> None:
         checkpoint = [str(c) for c in checkpoint]
     m = evaluate(checkpoint, cfg.data.path, cfg.data.split, out_dir=cfg.out_dir,
                  eval_turns=cfg.eval_turns)
+    if cfg.out_dir is not None:  # everything, with what it was measured on
+        record = {"checkpoint": checkpoint if isinstance(checkpoint, list) else [checkpoint],
+                  "dataset": str(cfg.data.path), "split": cfg.data.split, **m}
+        (Path(cfg.out_dir) / f"metrics_{Path(cfg.data.path).stem}_{cfg.data.split}.json"
+         ).write_text(json.dumps(record, indent=2))
     print(json.dumps({t: {"accuracy": m[t]["accuracy"], "macro_f1": m[t]["macro_f1"]}
                       for t in TASKS}))
     if "by_snr" in m:  # fault-type accuracy by severity and SNR band: where it is lost

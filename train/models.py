@@ -338,6 +338,27 @@ def clip_lines(y, teeth: int, factor: float = LINE_CLIP):
     return torch.fft.irfft(spec * scale, n=y.shape[-1], dim=-1)
 
 
+def noise_floor(y, teeth: int):
+    """The standard deviation (batch, c, 1) of white noise whose spectrum has the median
+    magnitude of the orders of residuals ``y`` (batch, c, n) that are not multiples of
+    ``teeth`` (those the residual keeps), in the units of ``y``.
+
+    For white noise of standard deviation sigma over n points, the magnitude of a Fourier
+    coefficient is Rayleigh distributed with median ``sigma sqrt(n ln 2)``; the median is
+    hardly moved by a few strong lines (run-out, pitch errors), nor by a fault's burst while
+    the noise outweighs it in most orders, so in a residual it measures the noise left in the
+    average. A burst that outweighs the noise in most orders (a large fault at a high SNR)
+    lifts the floor to its own level: the floor then measures the burst, which stands out in
+    the residual anyway. The averages are low-passed by the order tracking (``cutoff``), so for
+    them it is a fixed fraction of the noise's standard deviation, the same in every window.
+    """
+    n = y.shape[-1]
+    mag = torch.fft.rfft(y, dim=-1).abs()
+    order = torch.arange(mag.shape[-1], device=y.device)
+    median = mag[..., order % int(teeth) != 0].median(dim=-1, keepdim=True).values
+    return median / math.sqrt(n * math.log(2.0))
+
+
 def minus_mesh_average(y, samples_per_mesh: int):
     """Angle-domain signals (batch, c, n) minus their tooth-mesh synchronous average: the mean
     over the ``n / samples_per_mesh`` mesh periods, tiled back (the regular meshing signal
@@ -460,6 +481,11 @@ class SynchronousAverages(nn.Module):
     feature vectors are concatenated in front of the task heads, so the location head sees
     which shaft a fault turns with.
 
+    ``noise_scaled_residual`` adds the line-clipped residual in units of its noise floor
+    (:func:`noise_floor`): there a fault's height is its detectability against the noise left
+    in the average, whatever the window's SNR, where in units of the window's RMS the same
+    fault sits over a noise floor that moves with the SNR.
+
     In training (``module.train()``) each average is turned by a random angle, the pinion's
     and the gear's independently (``random_turn=True``): where a window starts on either shaft
     carries no information about the fault, and the turn makes every window many. The draws
@@ -467,6 +493,13 @@ class SynchronousAverages(nn.Module):
 
     The window must hold ``max(pinion_revolutions, gear_revolutions x gear_teeth /
     pinion_teeth)`` pinion revolutions at the slowest speed (``python -m train`` checks it).
+    With ``max_pinion_revolutions`` (and ``max_gear_revolutions``) above those counts, each
+    window's averages use every whole revolution it holds, up to those maxima: a faster window
+    holds more revolutions than the slowest, so its averages are less noisy (the noise power of
+    an average falls as one over its revolutions). The window is then tracked over the maxima's
+    length; what lies past its end is left out of the averages and of the RMS that the window is
+    measured in. ``None`` (the default, and what checkpoints from before the option did):
+    exactly ``pinion_revolutions`` and ``gear_revolutions`` in every window.
     ``pinion_teeth`` and ``gear_teeth`` come from the dataset's gear pair when ``"auto"``.
     ``factorised_fault_type`` makes the fault-type head two part detectors (crack present,
     spall present; :class:`MultiHead`).
@@ -478,13 +511,16 @@ class SynchronousAverages(nn.Module):
                  interpolation: str = "lanczos", lanczos_taps: int = 8, cutoff: float = 0.8,
                  random_turn: bool = True, whitened_residual: bool = False,
                  clipped_residual: bool = False, line_clip: float = LINE_CLIP,
-                 factorised_fault_type: bool = False, eval_turns: int = 1):
+                 factorised_fault_type: bool = False, eval_turns: int = 1,
+                 max_pinion_revolutions=None, max_gear_revolutions=None,
+                 noise_scaled_residual: bool = False):
         super().__init__()
         from hydra.utils import instantiate
         self.random_turn = bool(random_turn)
         self.eval_turns = eval_turns
         self.whitened_residual = bool(whitened_residual)
         self.clipped_residual = bool(clipped_residual)
+        self.noise_scaled_residual = bool(noise_scaled_residual)
         if not float(line_clip) > 1.0:
             raise ValueError(f"line_clip must be > 1 (times the median order magnitude), "
                              f"got {line_clip}")
@@ -511,9 +547,24 @@ class SynchronousAverages(nn.Module):
         self.samples_per_mesh = int(samples_per_mesh)
         self.pinion_revolutions, self.gear_revolutions = (int(pinion_revolutions),
                                                            int(gear_revolutions))
+        for name, v, least in (("max_pinion_revolutions", max_pinion_revolutions,
+                                self.pinion_revolutions),
+                               ("max_gear_revolutions", max_gear_revolutions,
+                                self.gear_revolutions)):
+            if v == "auto":
+                raise ValueError(f"{name}='auto' is resolved from the dataset by python -m "
+                                 f"train; give a number here (or null)")
+            if v is not None and (isinstance(v, bool) or int(v) != v or int(v) < least):
+                raise ValueError(f"{name} must be an integer >= {least} (the "
+                                 f"{name[4:]} every window averages) or null, got {v!r}")
+        self.max_pinion_revolutions = (self.pinion_revolutions if max_pinion_revolutions is None
+                                       else int(max_pinion_revolutions))
+        self.max_gear_revolutions = (self.gear_revolutions if max_gear_revolutions is None
+                                     else int(max_gear_revolutions))
         self.interpolation, self.lanczos_taps, self.cutoff = (interpolation, int(lanczos_taps),
                                                               float(cutoff))
-        c = (2 + self.whitened_residual + self.clipped_residual) * (in_channels - 1)
+        c = (2 + self.whitened_residual + self.clipped_residual
+             + self.noise_scaled_residual) * (in_channels - 1)
         self.pinion_features = instantiate(inner, in_channels=c, classes=classes).features
         self.gear_features = instantiate(inner, in_channels=c, classes=classes).features
         with torch.no_grad():
@@ -532,14 +583,35 @@ class SynchronousAverages(nn.Module):
         return self.gear_teeth * self.samples_per_mesh
 
     @property
+    def variable_revolutions(self) -> bool:
+        """Whether a window's averages use every whole revolution it holds (up to the maxima)."""
+        return (self.max_pinion_revolutions > self.pinion_revolutions
+                or self.max_gear_revolutions > self.gear_revolutions)
+
+    @property
     def pinion_revolutions_needed(self) -> float:
         """Pinion revolutions a window must hold."""
         return max(self.pinion_revolutions,
                    self.gear_revolutions * self.gear_teeth / self.pinion_teeth)
 
-    def _tsas(self, y):
-        """Pinion and gear synchronous averages of angle-domain signals (..., c, n)."""
+    def _tsas(self, y, valid=None):
+        """Pinion and gear synchronous averages of angle-domain signals (..., c, n); with
+        ``valid`` (batch,), the number of tracked points of each window that lie inside it,
+        each window's averages over every whole revolution in those points (at least the
+        fixed counts, at most the maxima)."""
         lead = y.shape[:-1]
+        if valid is not None:
+            out = []
+            for period, least, most in ((self.pinion_period, self.pinion_revolutions,
+                                         self.max_pinion_revolutions),
+                                        (self.gear_period, self.gear_revolutions,
+                                         self.max_gear_revolutions)):
+                revs = torch.div(valid, period, rounding_mode="floor").clamp(least, most)
+                w = (torch.arange(most, device=y.device) < revs[:, None]).to(y.dtype)
+                w = (w / revs[:, None].to(y.dtype)).reshape(
+                    y.shape[0], *([1] * (len(lead) - 1)), most, 1)
+                out.append((y[..., :period * most].reshape(*lead, most, period) * w).sum(-2))
+            return tuple(out)
         p = y[..., :self.pinion_period * self.pinion_revolutions].reshape(
             *lead, self.pinion_revolutions, self.pinion_period).mean(-2)
         g = y[..., :self.gear_period * self.gear_revolutions].reshape(
@@ -551,25 +623,55 @@ class SynchronousAverages(nn.Module):
         parts = [tsa, r]
         if self.whitened_residual:
             parts.append(whiten(r))
+        teeth = tsa.shape[-1] // self.samples_per_mesh
+        if self.clipped_residual or self.noise_scaled_residual:
+            clipped = clip_lines(r, teeth, self.line_clip)
         if self.clipped_residual:
-            parts.append(clip_lines(r, tsa.shape[-1] // self.samples_per_mesh,
-                                    self.line_clip))
+            parts.append(clipped)
+        if self.noise_scaled_residual:
+            parts.append(clipped / (noise_floor(r, teeth) + 1e-12))
         return torch.cat(parts, dim=1)
 
     def _track(self, x, angle_channel=None):
-        n = max(self.pinion_period * self.pinion_revolutions,
-                self.gear_period * self.gear_revolutions)
+        """The tracked vibration (batch, channels - 1, n); with variable revolutions also the
+        number of its points that lie inside each window (batch,), else None."""
+        variable = self.variable_revolutions
+        n = max(self.pinion_period * self.max_pinion_revolutions,
+                self.gear_period * self.max_gear_revolutions)
         a = self.angle_channel if angle_channel is None else angle_channel
-        y, _ = order_track(x, a, self.pinion_period, n, self.interpolation,
-                           self.lanczos_taps, self.cutoff)
-        return y
+        y, margin = order_track(x, a, self.pinion_period, n, self.interpolation,
+                                self.lanczos_taps, self.cutoff)
+        if not variable:
+            return y, None
+        # the grid runs from the angle of raw sample `margin` in steps of 2 pi / period and
+        # stops at that of sample n_raw - 1 - margin (order_track); the points up to it count
+        phi = _unwrap(x[:, a % x.shape[1]].to(torch.float64))
+        span = phi[:, phi.shape[1] - 1 - margin] - phi[:, margin]
+        step = 2 * torch.pi / self.pinion_period
+        valid = torch.floor(span / step + 1e-9).long() + 1
+        return y, valid.clamp(1, n)
+
+    @staticmethod
+    def _inside(y, valid):
+        """Mask (batch, 1, n) of the tracked points inside each window (``valid``: batch,)."""
+        return (torch.arange(y.shape[-1], device=y.device) < valid[:, None])[:, None]
 
     def averages(self, x):
         """Pinion (batch, k c, pinion_period) and gear (batch, k c, gear_period) inputs:
         each average followed by its residual (and, with ``whitened_residual``, the whitened
-        residual, with ``clipped_residual`` the residual with its lines clipped: k = 2 to 4),
+        residual, with ``clipped_residual`` the residual with its lines clipped, with
+        ``noise_scaled_residual`` the clipped residual in units of its noise floor
+        (:func:`noise_floor`): k = 2 to 5),
         in units of the window's RMS."""
-        p, g = self._tsas(standardise(self._track(x)))
+        y, valid = self._track(x)
+        if valid is None:
+            p, g = self._tsas(standardise(y))
+        else:  # the window's mean and RMS over the points inside it
+            inside = self._inside(y, valid).to(y.dtype)
+            count = inside.sum(-1, keepdim=True)
+            centred = (y - (y * inside).sum(-1, keepdim=True) / count) * inside
+            z = centred / ((centred.pow(2).sum(-1, keepdim=True) / count).sqrt() + 1e-8)
+            p, g = self._tsas(z, valid)
         return self._with_residual(p), self._with_residual(g)
 
     def front_end(self, x, noise=None):
@@ -602,14 +704,23 @@ class SynchronousAverages(nn.Module):
         parts = [vib[:, None]] if noise is None else [vib[:, None], noise.to(vib.dtype)]
         stacked = torch.cat(parts, dim=1)                         # (b, R, c, n)
         r = stacked.shape[1]
-        y = self._track(torch.cat([stacked.reshape(b, r * c, n), x[:, a:a + 1]], dim=1), -1)
+        y, valid = self._track(torch.cat([stacked.reshape(b, r * c, n), x[:, a:a + 1]],
+                                         dim=1), -1)
         y = y.reshape(b, r, c, -1)
         y64 = y.to(torch.float64)
-        mean = y64.mean(-1)
-        centred = y64 - mean[..., None]
-        var = centred.pow(2).mean(-1)
-        cross = (centred * centred[:, :1]).mean(-1)
-        p, g = self._tsas(y)
+        if valid is None:
+            mean = y64.mean(-1)
+            centred = y64 - mean[..., None]
+            var = centred.pow(2).mean(-1)
+            cross = (centred * centred[:, :1]).mean(-1)
+        else:  # over the points inside the window only
+            inside = self._inside(y64, valid)[:, None].to(y64.dtype)      # (b, 1, 1, n)
+            count = inside.sum(-1)
+            mean = (y64 * inside).sum(-1) / count
+            centred = (y64 - mean[..., None]) * inside
+            var = centred.pow(2).sum(-1) / count
+            cross = (centred * centred[:, :1]).sum(-1) / count
+        p, g = self._tsas(y, valid)
         return {"pinion": p, "gear": g, "mean": mean, "var": var, "cross": cross}
 
     @staticmethod
