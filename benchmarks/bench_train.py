@@ -25,10 +25,12 @@ CONF = Path(__file__).resolve().parents[1] / "conf" / "model"
 
 def encoder_model(name: str):
     """A model of ``conf/model/NAME.yaml`` with the teeth of seed_dynamics filled in, and the
-    revolutions that ``auto`` gives on 16384-sample windows at 800 rpm (10 and 8)."""
+    revolutions that ``auto`` gives on 16384-sample windows over 800-1200 rpm (at least 10 and
+    8, at most 16 and 13)."""
     cfg = OmegaConf.load(CONF / f"{name}.yaml")
     for key, value in (("mesh_teeth", 26), ("pinion_teeth", 26), ("gear_teeth", 31),
-                       ("pinion_revolutions", 10), ("gear_revolutions", 8)):
+                       ("pinion_revolutions", 10), ("gear_revolutions", 8),
+                       ("max_pinion_revolutions", 16), ("max_gear_revolutions", 13)):
         if cfg.get(key) == "auto":
             cfg[key] = value
     return instantiate(cfg, in_channels=2, classes=CLASSES)

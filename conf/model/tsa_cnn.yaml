@@ -11,9 +11,10 @@ gear_teeth: auto
 samples_per_mesh: 40      # grid points per tooth mesh (1040 per pinion revolution of seed_dynamics)
 pinion_revolutions: auto  # every whole revolution the slowest window holds (10 and 8 at 16384
 gear_revolutions: auto    # samples and 800 rpm, 21 and 17 at 32768); or a number
-max_pinion_revolutions: null  # null: every window averages exactly the counts above; auto (or a
-max_gear_revolutions: null    # number): each averages every whole revolution it holds, up to what
-                              # the fastest window holds (less noise in faster windows)
+max_pinion_revolutions: auto  # each window averages every whole revolution it holds, up to what
+max_gear_revolutions: auto    # the fastest window holds (less noise in faster windows; 65 and 54
+                              # on the demo's records); null: exactly the counts above in every
+                              # window (docs/training.md, "Every revolution a window holds")
 interpolation: lanczos    # band-limited order tracking
 lanczos_taps: 8
 cutoff: 0.8               # low-pass at 0.8 of the lower Nyquist rate (no aliasing)
@@ -21,7 +22,8 @@ random_turn: true         # training: each average turned by a random angle (aug
 whitened_residual: true   # a third channel per branch: the residual cepstrally pre-whitened
 clipped_residual: true    # one more: the residual with its strong lines clipped (clip_lines)
 line_clip: 3.0            # the clipping level, times the median order magnitude
-noise_scaled_residual: false  # true: one more, the clipped residual in units of its noise floor
+noise_scaled_residual: true   # one more: the clipped residual in units of its noise floor
+                              # (train.models.noise_floor; docs/training.md)
 factorised_fault_type: false  # true: the fault-type head is two detectors, crack and spall present
 eval_turns: 8             # evaluation: logits averaged over 8 equal turns of the averages (the
                           # per-epoch validation uses one; docs/training.md, "Turned evaluation")
