@@ -702,6 +702,21 @@ def test_averages_use_every_revolution_a_window_holds():
         y[0] = rng.normal(0, 1.0, n).astype(np.float32)
         noise.append(y)
     clean, noise = torch.from_numpy(np.stack(clean)), torch.from_numpy(np.stack(noise))
+    # the whole revolutions inside each window: 20.5 and 13.7 of the pinion, 17.2 and 11.4 of
+    # the gear (at most the maxima)
+    valid = free._track(noise)[1]
+    assert (valid // 1040).tolist() == [20, 13] and (valid // 1240).clamp(max=16).tolist() == [
+        16, 11]
+    assert fixed._track(noise)[1] is None
+    # a window slower than the fixed counts allow (9.6 pinion revolutions at 700 rpm): the
+    # cached front end still agrees with the model's own averages
+    slow, _ = _encoder_window({26: 1.0, 1: 0.5}, rpm=700.0, n=n, chirp=0.0)
+    slow = torch.from_numpy(slow)
+    assert int(free._track(slow)[1]) // 1040 == 9
+    cached = free.from_front_end(free.front_end(slow))
+    p, g = free.averages(slow)
+    torch.testing.assert_close(cached["pinion"], p[:, ::2], atol=2e-5, rtol=1e-4)
+    torch.testing.assert_close(cached["gear"], g[:, ::2], atol=2e-5, rtol=1e-4)
     left = {}
     for name, m in (("fixed", fixed), ("free", free)):
         # a window of white noise alone (in units of its RMS): what is left of it in the
@@ -749,7 +764,7 @@ def test_the_noise_floor_of_a_residual_is_the_noise_whatever_its_level():
         floor = noise_floor(r, teeth)
         assert floor.shape == (64, 1, 1)
         assert float(floor.mean()) == pytest.approx(sigma, rel=0.02)
-        assert float(floor.std() / floor.mean()) < 0.05
+        assert float(floor.std() / floor.mean()) < 0.1   # a median of 200 orders
         z = clip_lines(torch.from_numpy(noise), teeth) / floor
         assert float(z.pow(2).mean().sqrt()) == pytest.approx(1.0, abs=0.05)
     m = SynchronousAverages(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN",
@@ -759,6 +774,22 @@ def test_the_noise_floor_of_a_residual_is_the_noise_whatever_its_level():
                             noise_scaled_residual=True)
     burst = torch.zeros(1, 1, n, dtype=torch.float64)
     burst[..., 500:510] = 1.0
+    # tracked white noise (standard deviation 1 at 20 kHz) averaged over 10 revolutions: the
+    # floor is the noise per grid point in the pass band, sqrt(grid rate / sampling rate) /
+    # sqrt(10), at 800 rpm (the grid's Nyquist limits the tracking's low-pass) and at 1800 (the
+    # raw Nyquist does, and cuts half of the orders); a median over all orders falls into the
+    # stop band there
+    from train.models import minus_mesh_average, order_track
+    samples, fs = 32768, 20_000.0
+    for rpm, band, expected in ((800.0, 0.4, 1.0), (1800.0, 0.4, 1.0), (1800.0, 1.0, 0.29)):
+        phi = np.mod(0.3 + 2 * np.pi * rpm / 60 * np.arange(samples) / fs, 2 * np.pi)
+        x = np.stack([rng.normal(0, 1.0, (8, samples)), np.broadcast_to(phi, (8, samples))],
+                     axis=1).astype(np.float32)
+        y, _ = order_track(torch.from_numpy(x), -1, 1040, 10400)
+        residual = minus_mesh_average(y.reshape(8, 1, 10, 1040).mean(2).double(), 40)
+        per_point = np.sqrt(1040 * rpm / 60 / fs / 10)
+        assert float(noise_floor(residual, 26, band).mean()) / per_point == pytest.approx(
+            expected, rel=0.05 if expected == 1.0 else 0.3)
     height = {}
     for sigma in (0.3, 0.03):
         tsa = burst + torch.from_numpy(rng.normal(0, sigma, (1, 1, n)))
@@ -884,8 +915,8 @@ def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(encoder
     assert "pinion_revolutions: 1" in ck["config"] and "gear_revolutions: 1" in ck["config"]
     again = evaluate(tmp_path / "s" / "best.pt", data, "test")
     assert again["fault_type"]["accuracy"] == m["test"]["fault_type"]["accuracy"]
-    # max_*_revolutions=auto: what a window at the fastest speed spans (2.05 pinion
-    # revolutions at 1200 rpm; 1.7 of the gear: never fewer than the fixed count, 1)
+    # max_*_revolutions=auto: the whole revolutions a window at the fastest speed spans (2.05
+    # pinion revolutions at 1200 rpm, 1.7 of the gear)
     from datagen.schema import check_dataset
     from train.engine import _resolve_revolutions, _resolve_teeth
     cfg = train_cfg(data, tmp_path / "x", "model=tsa_cnn", "model.max_pinion_revolutions=auto",
@@ -894,6 +925,12 @@ def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(encoder
     _resolve_revolutions(cfg, check_dataset(data), data)
     assert (cfg.model.pinion_revolutions, cfg.model.max_pinion_revolutions) == (1, 2)
     assert (cfg.model.gear_revolutions, cfg.model.max_gear_revolutions) == (1, 1)
+    # never fewer than a fixed count given (which _check_order_tracking then refuses)
+    cfg = train_cfg(data, tmp_path / "y", "model=tsa_cnn", "model.pinion_revolutions=3",
+                    "model.max_pinion_revolutions=auto")
+    _resolve_teeth(cfg, data)
+    _resolve_revolutions(cfg, check_dataset(data), data)
+    assert cfg.model.max_pinion_revolutions == 3
 
 
 def test_factorised_fault_type_is_two_part_detectors():
@@ -936,9 +973,12 @@ def test_factorised_head_and_fault_sizes_train_on_cached_averages_and_reload(enc
     assert again["fault_size"] == m["test"]["fault_size"]
 
 
-def test_cached_averages_are_those_of_the_augmented_window(encoder_dataset):
+@pytest.mark.parametrize("maxima", [{}, {"max_pinion_revolutions": 2,
+                                         "max_gear_revolutions": 2}])
+def test_cached_averages_are_those_of_the_augmented_window(encoder_dataset, maxima):
     # the cache's gain, SNR noise and sign applied to the stored averages give exactly what
-    # the model computes from the raw window augmented the same way
+    # the model computes from the raw window augmented the same way; also with the maxima
+    # (the moments over the points inside the window: 1.9 revolutions, so one is averaged)
     from train.cache import CachedFrontEnd
     from train.data import GearWindows, channel_statistics, split_indices
     from train.models import SynchronousAverages
@@ -951,7 +991,8 @@ def test_cached_averages_are_those_of_the_augmented_window(encoder_dataset):
     model = SynchronousAverages(2, {"fault_type": 4, "severity": 4, "location": 4},
                                 {"_target_": "train.models.WDCNN", "standardise": False},
                                 pinion_teeth=26, gear_teeth=31, pinion_revolutions=1,
-                                gear_revolutions=1).eval()
+                                gear_revolutions=1, **maxima).eval()
+    assert model.variable_revolutions == bool(maxima)
     cache = CachedFrontEnd(model, windows, {"snr_db": [5.0, 5.0], "gain": 0.2}, seed=3,
                            realisations=2)
     assert len(cache) == len(windows) and cache.realisations == 2

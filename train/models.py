@@ -338,10 +338,18 @@ def clip_lines(y, teeth: int, factor: float = LINE_CLIP):
     return torch.fft.irfft(spec * scale, n=y.shape[-1], dim=-1)
 
 
-def noise_floor(y, teeth: int):
+#: :func:`noise_floor` reads the lowest ``NOISE_FLOOR_BAND`` of a residual's orders (up to its
+#: Nyquist order): inside the order tracking's pass band (``cutoff`` 0.8 of the lower of the
+#: raw and the grid's Nyquist rates) while the raw Nyquist rate is at least 0.5 of the grid's
+#: (seed_dynamics at 40 points per mesh and 20 kHz: up to 2300 rpm; 1150 at 10 kHz)
+NOISE_FLOOR_BAND = 0.4
+
+
+def noise_floor(y, teeth: int, band: float = NOISE_FLOOR_BAND):
     """The standard deviation (batch, c, 1) of white noise whose spectrum has the median
     magnitude of the orders of residuals ``y`` (batch, c, n) that are not multiples of
-    ``teeth`` (those the residual keeps), in the units of ``y``.
+    ``teeth`` (those the residual keeps) in the lowest ``band`` of the orders, in the units of
+    ``y``.
 
     For white noise of standard deviation sigma over n points, the magnitude of a Fourier
     coefficient is Rayleigh distributed with median ``sigma sqrt(n ln 2)``; the median is
@@ -349,13 +357,16 @@ def noise_floor(y, teeth: int):
     the noise outweighs it in most orders, so in a residual it measures the noise left in the
     average. A burst that outweighs the noise in most orders (a large fault at a high SNR)
     lifts the floor to its own level: the floor then measures the burst, which stands out in
-    the residual anyway. The averages are low-passed by the order tracking (``cutoff``), so for
-    them it is a fixed fraction of the noise's standard deviation, the same in every window.
+    the residual anyway. Only the lower orders are read because the order tracking low-passes
+    the averages, at a fraction of the grid's Nyquist order that falls with the speed once the
+    raw sampling rate limits it: a median over all orders would fall into the stop band at
+    high speeds or low sampling rates (:data:`NOISE_FLOOR_BAND`).
     """
     n = y.shape[-1]
     mag = torch.fft.rfft(y, dim=-1).abs()
     order = torch.arange(mag.shape[-1], device=y.device)
-    median = mag[..., order % int(teeth) != 0].median(dim=-1, keepdim=True).values
+    kept = (order % int(teeth) != 0) & (order <= band * (mag.shape[-1] - 1))
+    median = mag[..., kept].median(dim=-1, keepdim=True).values
     return median / math.sqrt(n * math.log(2.0))
 
 
@@ -498,7 +509,10 @@ class SynchronousAverages(nn.Module):
     holds more revolutions than the slowest, so its averages are less noisy (the noise power of
     an average falls as one over its revolutions). The window is then tracked over the maxima's
     length; what lies past its end is left out of the averages and of the RMS that the window is
-    measured in. ``None`` (the default, and what checkpoints from before the option did):
+    measured in (a window that holds fewer than the fixed counts, slower than any in training,
+    averages the value at its end in place of the points it lacks, as without the maxima).
+    ``None`` (what
+    checkpoints from before the option did):
     exactly ``pinion_revolutions`` and ``gear_revolutions`` in every window.
     ``pinion_teeth`` and ``gear_teeth`` come from the dataset's gear pair when ``"auto"``.
     ``factorised_fault_type`` makes the fault-type head two part detectors (crack present,
@@ -669,8 +683,9 @@ class SynchronousAverages(nn.Module):
         else:  # the window's mean and RMS over the points inside it
             inside = self._inside(y, valid).to(y.dtype)
             count = inside.sum(-1, keepdim=True)
-            centred = (y - (y * inside).sum(-1, keepdim=True) / count) * inside
-            z = centred / ((centred.pow(2).sum(-1, keepdim=True) / count).sqrt() + 1e-8)
+            centred = y - (y * inside).sum(-1, keepdim=True) / count
+            z = centred / (((centred * inside).pow(2).sum(-1, keepdim=True) / count).sqrt()
+                           + 1e-8)
             p, g = self._tsas(z, valid)
         return self._with_residual(p), self._with_residual(g)
 
