@@ -511,9 +511,8 @@ class SynchronousAverages(nn.Module):
     length; what lies past its end is left out of the averages and of the RMS that the window is
     measured in (a window that holds fewer than the fixed counts, slower than any in training,
     averages the value at its end in place of the points it lacks, as without the maxima).
-    ``None`` (what
-    checkpoints from before the option did):
-    exactly ``pinion_revolutions`` and ``gear_revolutions`` in every window.
+    ``None`` (what checkpoints from before the option did): exactly ``pinion_revolutions`` and
+    ``gear_revolutions`` in every window.
     ``pinion_teeth`` and ``gear_teeth`` come from the dataset's gear pair when ``"auto"``.
     ``factorised_fault_type`` makes the fault-type head two part detectors (crack present,
     spall present; :class:`MultiHead`).
