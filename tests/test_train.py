@@ -708,20 +708,20 @@ def test_averages_use_every_revolution_a_window_holds():
     assert (valid // 1040).tolist() == [20, 13] and (valid // 1240).clamp(max=16).tolist() == [
         16, 11]
     assert fixed._track(noise)[1] is None
-    # a window slower than the fixed counts allow (9.6 pinion revolutions at 700 rpm): the
-    # cached front end still agrees with the model's own averages
+    # a window slower than the fixed counts allow (9.6 pinion revolutions at 700 rpm) averages
+    # the fixed counts, its end value repeated for what it lacks, as with the fixed counts (to
+    # the RMS over the points inside it rather than over the tracked length)
     slow, _ = _encoder_window({26: 1.0, 1: 0.5}, rpm=700.0, n=n, chirp=0.0)
     slow = torch.from_numpy(slow)
     assert int(free._track(slow)[1]) // 1040 == 9
-    cached = free.from_front_end(free.front_end(slow))
-    p, g = free.averages(slow)
-    torch.testing.assert_close(cached["pinion"], p[:, ::2], atol=2e-5, rtol=1e-4)
-    torch.testing.assert_close(cached["gear"], g[:, ::2], atol=2e-5, rtol=1e-4)
+    for a, b in zip(free.averages(slow), fixed.averages(slow)):
+        assert float((a - b).norm() / b.norm()) < 0.05
     left = {}
     for name, m in (("fixed", fixed), ("free", free)):
         # a window of white noise alone (in units of its RMS): what is left of it in the
-        # averages; and the cached front end gives the same averages (training on it is
-        # training on these)
+        # averages; and the cached front end gives the same averages (with the maxima the
+        # model's averages are built on it; its augmentation is checked in
+        # test_cached_averages_are_those_of_the_augmented_window)
         pn, gn = m.averages(noise)
         left[name] = (pn[:, 0].pow(2).mean(-1), gn[:, 0].pow(2).mean(-1))
         cached = m.from_front_end(m.front_end(noise))

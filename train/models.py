@@ -664,11 +664,6 @@ class SynchronousAverages(nn.Module):
         valid = torch.floor(span / step + 1e-9).long() + 1
         return y, valid.clamp(1, n)
 
-    @staticmethod
-    def _inside(y, valid):
-        """Mask (batch, 1, n) of the tracked points inside each window (``valid``: batch,)."""
-        return (torch.arange(y.shape[-1], device=y.device) < valid[:, None])[:, None]
-
     def averages(self, x):
         """Pinion (batch, k c, pinion_period) and gear (batch, k c, gear_period) inputs:
         each average followed by its residual (and, with ``whitened_residual``, the whitened
@@ -676,16 +671,11 @@ class SynchronousAverages(nn.Module):
         ``noise_scaled_residual`` the clipped residual in units of its noise floor
         (:func:`noise_floor`): k = 2 to 5),
         in units of the window's RMS."""
-        y, valid = self._track(x)
-        if valid is None:
-            p, g = self._tsas(standardise(y))
-        else:  # the window's mean and RMS over the points inside it
-            inside = self._inside(y, valid).to(y.dtype)
-            count = inside.sum(-1, keepdim=True)
-            centred = y - (y * inside).sum(-1, keepdim=True) / count
-            z = centred / (((centred * inside).pow(2).sum(-1, keepdim=True) / count).sqrt()
-                           + 1e-8)
-            p, g = self._tsas(z, valid)
+        if self.variable_revolutions:  # the mean and RMS over the points inside the window
+            z = self.from_front_end(self.front_end(x))
+            p, g = z["pinion"], z["gear"]
+        else:
+            p, g = self._tsas(standardise(self._track(x)[0]))
         return self._with_residual(p), self._with_residual(g)
 
     def front_end(self, x, noise=None):
@@ -728,7 +718,8 @@ class SynchronousAverages(nn.Module):
             var = centred.pow(2).mean(-1)
             cross = (centred * centred[:, :1]).mean(-1)
         else:  # over the points inside the window only
-            inside = self._inside(y64, valid)[:, None].to(y64.dtype)      # (b, 1, 1, n)
+            inside = (torch.arange(y64.shape[-1], device=y64.device)
+                      < valid[:, None])[:, None, None].to(y64.dtype)     # (b, 1, 1, n)
             count = inside.sum(-1)
             mean = (y64 * inside).sum(-1) / count
             centred = (y64 - mean[..., None]) * inside
