@@ -804,6 +804,67 @@ def test_the_noise_floor_of_a_residual_is_the_noise_whatever_its_level():
     assert 2 * height[0.3] < height[0.03] < 0.5 * (1 - 1 / 26) / 0.03
 
 
+def test_the_centred_view_puts_the_strongest_burst_in_its_middle_wherever_it_is():
+    # a burst of 10 points (a quarter of a mesh) at any place of a revolution, across its end
+    # too, lands on the middle of the view to within a point, and so does the same average
+    # turned by any angle (the view does not see where the window began); an offset moves it
+    from train.models import centre_on_event
+    rng = np.random.default_rng(3)
+    n, spm, points = 26 * 40, 40, 240
+    starts = np.array([0, 7, 500, 1035, 1039, 333])
+    z = torch.from_numpy(rng.normal(0, 0.05, (starts.size, 2, n)))
+    for k, s in enumerate(starts):
+        idx = (s + np.arange(10)) % n
+        z[k, :, idx] += torch.from_numpy(np.hanning(12)[1:-1] * 2.0)
+    energy = z.pow(2).sum(1)
+    view = centre_on_event(z, energy, spm, points)
+    assert view.shape == (starts.size, 2, points)
+    peak = view[:, 0].abs().argmax(1).numpy()
+    assert np.all(np.abs(peak - (points // 2 + 0.5)) <= 1.5), peak
+    for turn in (1, 260, 999):
+        rolled = torch.roll(z, turn, dims=-1)
+        torch.testing.assert_close(centre_on_event(rolled, rolled.pow(2).sum(1), spm, points),
+                                   view)
+    moved = centre_on_event(z, energy, spm, points, torch.full((starts.size,), 7))
+    torch.testing.assert_close(moved[..., :-7], view[..., 7:])
+    with pytest.raises(ValueError, match="points must be between 1 and the period 1040"):
+        centre_on_event(z, energy, spm, 2000)
+
+
+def test_the_centred_views_join_the_heads_and_are_checked():
+    from train.engine import _comparable_model
+    from train.models import SynchronousAverages
+    inner = {"_target_": "train.models.WDCNN", "standardise": False, "width": 8}
+    common = dict(in_channels=2, classes={"fault_type": 4, "severity": 4}, inner=inner,
+                  pinion_teeth=26, gear_teeth=31, pinion_revolutions=1, gear_revolutions=1,
+                  clipped_residual=True, noise_scaled_residual=True)
+    torch.manual_seed(0)
+    plain = SynchronousAverages(**common)
+    m = SynchronousAverages(**common, centred_view_meshes=6, centred_view_features=16,
+                            eval_turns=4)
+    assert m.centred_view_points == 240
+    assert m._event_channels == [2]   # the line-clipped residual
+    heads_in = plain.heads.heads["fault_type"].in_features
+    assert m.heads.heads["fault_type"].in_features == heads_in + 2 * 16
+    gen = torch.Generator().manual_seed(1)
+    averages = {"pinion": torch.randn(3, 1, 1040, generator=gen),
+                "gear": torch.randn(3, 1, 1240, generator=gen)}
+    m.eval()
+    with torch.no_grad():  # turned averages: the same views, the same turned-mean logits
+        a = m(averages)
+        b = m({"pinion": torch.roll(averages["pinion"], 260, -1),
+               "gear": torch.roll(averages["gear"], 310, -1)})
+    torch.testing.assert_close(a["fault_type"], b["fault_type"], rtol=1e-5, atol=1e-5)
+    for bad in (0, 27, True, 2.5, "6"):
+        with pytest.raises(ValueError, match="centred_view_meshes must be an integer from 1 "
+                                             "to 26"):
+            SynchronousAverages(**common, centred_view_meshes=bad)
+    # a checkpoint from before the option compares equal to a config that leaves it off
+    config = {"_target_": "train.models.SynchronousAverages", "centred_view_meshes": None,
+              "centred_view_width": 32, "centred_view_features": 128}
+    assert _comparable_model(config) == {"_target_": "train.models.SynchronousAverages"}
+
+
 def test_turned_evaluation_does_not_depend_on_where_the_window_began():
     # with eval_turns=k the logits are the mean over k equal turns of both averages, so a
     # window that begins k-th of a revolution later (its averages turned by that much) gets

@@ -9,8 +9,8 @@ import torch
 from torch import nn
 
 __all__ = ["WDCNN", "ResNet1D", "SpectrumCNN", "OrderTracked", "SynchronousAverages",
-           "MultiHead", "standardise", "order_track", "minus_mesh_average", "whiten",
-           "clip_lines"]
+           "MultiHead", "CentredView", "standardise", "order_track", "minus_mesh_average",
+           "whiten", "clip_lines", "noise_floor", "centre_on_event"]
 
 
 def standardise(x, eps: float = 1e-8):
@@ -379,6 +379,62 @@ def minus_mesh_average(y, samples_per_mesh: int):
     return (periods - periods.mean(2, keepdim=True)).reshape(b, c, n)
 
 
+def centre_on_event(z, energy, samples_per_mesh: int, points: int, offset=None):
+    """The ``points`` grid points of periodic signals ``z`` (batch, c, n) centred on the tooth
+    mesh where ``energy`` (batch, n) sums highest: (batch, c, points).
+
+    ``energy`` is smoothed circularly (``z`` is one revolution of a synchronous average, its
+    end joins its start) by a triangular window one tooth mesh long (two box sums of half a
+    mesh: a peak, not a plateau, for a burst shorter than a mesh); the output is centred on the
+    smoothed energy's maximum, plus ``offset`` (batch,) points when given (a training jitter). A local fault's burst is the strongest event of a residual once it stands
+    out of the noise, so the output shows the faulty tooth's mesh always at the same place;
+    without a fault it is where the noise peaked.
+    """
+    b, c, n = z.shape
+    if not 1 <= points <= n:
+        raise ValueError(f"points must be between 1 and the period {n}, got {points}")
+    half = max(1, int(samples_per_mesh) // 2)
+    smooth = energy
+    for _ in range(2):  # sums[i] over energy[i:i + half], circularly
+        wrapped = torch.cat([smooth, smooth[:, :half - 1]], dim=1)
+        smooth = nn.functional.avg_pool1d(wrapped[:, None], half, stride=1)[:, 0]
+    centre = smooth.argmax(dim=1) + (half - 1)
+    if offset is not None:
+        centre = centre + offset
+    idx = (centre[:, None] - points // 2 + torch.arange(points, device=z.device)) % n
+    return torch.gather(z, 2, idx[:, None, :].expand(b, c, points))
+
+
+class CentredView(nn.Module):
+    """Features of the few tooth meshes around the strongest event of a synchronous average,
+    with their positions kept: convolutions, then a linear layer on the flattened maps instead
+    of a global pool (the branches' CNNs pool over the revolution, which keeps what is there
+    and not where within the faulty tooth's mesh it lies: a crack lowers the tooth's stiffness
+    over its whole contact, a spall only while the contact crosses it).
+
+    Input (batch, c, points) from :func:`centre_on_event`; output (batch, ``features``).
+    """
+
+    def __init__(self, in_channels: int, points: int, width: int = 32, features: int = 128,
+                 dropout: float = 0.2):
+        super().__init__()
+        if points < 8:
+            raise ValueError(f"a centred view needs at least 8 points, got {points}")
+        layers, c = [], in_channels
+        for out, k in ((width, 9), (2 * width, 5), (2 * width, 3)):
+            layers += [nn.Conv1d(c, out, k, padding=k // 2), nn.BatchNorm1d(out), nn.ReLU(),
+                       nn.MaxPool1d(2)]
+            c = out
+        self.convolutions = nn.Sequential(*layers)
+        length = points // 8
+        self.project = nn.Sequential(nn.Flatten(), nn.Linear(c * length, features), nn.ReLU(),
+                                     nn.Dropout(dropout))
+        self.out_features = int(features)
+
+    def forward(self, x):
+        return self.project(self.convolutions(x))
+
+
 def _check_interpolation(interpolation, lanczos_taps, cutoff):
     if interpolation not in ("lanczos", "linear"):
         raise ValueError(f"interpolation must be 'lanczos' or 'linear', got {interpolation!r}")
@@ -513,6 +569,11 @@ class SynchronousAverages(nn.Module):
     averages the value at its end in place of the points it lacks, as without the maxima).
     ``None`` (what checkpoints from before the option did): exactly ``pinion_revolutions`` and
     ``gear_revolutions`` in every window.
+    ``centred_view_meshes`` (an integer, or None for none) adds to each branch a
+    :class:`CentredView` of that many tooth meshes around the strongest event of its
+    line-clipped residual (:func:`centre_on_event`): the faulty tooth's mesh at a fixed place,
+    seen by a head that keeps positions (``centred_view_width`` channels,
+    ``centred_view_features`` features per branch).
     ``pinion_teeth`` and ``gear_teeth`` come from the dataset's gear pair when ``"auto"``.
     ``factorised_fault_type`` makes the fault-type head two part detectors (crack present,
     spall present; :class:`MultiHead`).
@@ -526,7 +587,8 @@ class SynchronousAverages(nn.Module):
                  clipped_residual: bool = False, line_clip: float = LINE_CLIP,
                  factorised_fault_type: bool = False, eval_turns: int = 1,
                  max_pinion_revolutions=None, max_gear_revolutions=None,
-                 noise_scaled_residual: bool = False):
+                 noise_scaled_residual: bool = False, centred_view_meshes=None,
+                 centred_view_width: int = 32, centred_view_features: int = 128):
         super().__init__()
         from hydra.utils import instantiate
         self.random_turn = bool(random_turn)
@@ -583,7 +645,48 @@ class SynchronousAverages(nn.Module):
         with torch.no_grad():
             n = (self.pinion_features(torch.zeros(2, c, self.pinion_period)).shape[1]
                  + self.gear_features(torch.zeros(2, c, self.gear_period)).shape[1])
+        self.centred_view_meshes = None
+        if centred_view_meshes is not None:
+            m = centred_view_meshes
+            least = min(self.pinion_teeth, self.gear_teeth)
+            if isinstance(m, bool) or not isinstance(m, numbers.Integral) or not 1 <= m <= least:
+                raise ValueError(f"centred_view_meshes must be an integer from 1 to {least} "
+                                 f"(the teeth of the smaller wheel) or null, got {m!r}")
+            self.centred_view_meshes = int(m)
+            points = self.centred_view_points
+            self.pinion_view = CentredView(c, points, int(centred_view_width),
+                                           int(centred_view_features))
+            self.gear_view = CentredView(c, points, int(centred_view_width),
+                                         int(centred_view_features))
+            n += 2 * self.pinion_view.out_features
+            # the event is looked for in the line-clipped residual (or its noise-scaled copy,
+            # the next channels when it is the only one), else in the residual
+            c0 = in_channels - 1
+            first = (2 + self.whitened_residual) * c0 if (
+                self.clipped_residual or self.noise_scaled_residual) else c0
+            self._event_channels = list(range(first, first + c0))
         self.heads = MultiHead(n, classes, factorised_fault_type=factorised_fault_type)
+
+    @property
+    def centred_view_points(self) -> int:
+        """Grid points of the centred views (0 without them)."""
+        return (self.centred_view_meshes or 0) * self.samples_per_mesh
+
+    def _centred_views(self, p, g):
+        """Features of the centred views of both branches' inputs (batch, 2 features), or
+        None without them. In training (with ``random_turn``) each view's centre is moved by
+        up to a quarter of a tooth mesh either way."""
+        if self.centred_view_meshes is None:
+            return None
+        jitter = self.samples_per_mesh // 4 if (self.training and self.random_turn) else 0
+        out = []
+        for z, view in ((p, self.pinion_view), (g, self.gear_view)):
+            energy = z[:, self._event_channels].pow(2).sum(1)
+            offset = (torch.randint(-jitter, jitter + 1, (z.shape[0],), device=z.device)
+                      if jitter else None)
+            out.append(view(centre_on_event(z, energy, self.samples_per_mesh,
+                                            self.centred_view_points, offset)))
+        return torch.cat(out, dim=1)
 
     @property
     def pinion_period(self) -> int:
@@ -779,11 +882,13 @@ class SynchronousAverages(nn.Module):
             p, g = self._with_residual(x["pinion"]), self._with_residual(x["gear"])
         else:
             p, g = self.averages(x)
+        views = self._centred_views(p, g)   # the same at any turn: computed before it
         if self.training and self.random_turn:
             p, g = self._turn(p), self._turn(g)
         elif not self.training and self.eval_turns > 1:
-            return self._turned_mean(p, g)
-        return self.heads(torch.cat([self.pinion_features(p), self.gear_features(g)], dim=1))
+            return self._turned_mean(p, g, views)
+        parts = [self.pinion_features(p), self.gear_features(g)]
+        return self.heads(torch.cat(parts if views is None else parts + [views], dim=1))
 
     @property
     def eval_turns(self) -> int:
@@ -796,7 +901,7 @@ class SynchronousAverages(nn.Module):
             raise ValueError(f"eval_turns must be an integer >= 1, got {value!r}")
         self._eval_turns = int(value)
 
-    def _turned_mean(self, p, g):
+    def _turned_mean(self, p, g, views=None):
         """Logits averaged over ``eval_turns`` turns of both averages by equal steps.
 
         The branches' convolutions pad with zeros, so a fault near the start of an average
@@ -810,6 +915,8 @@ class SynchronousAverages(nn.Module):
             n = z.shape[-1]
             return torch.cat([torch.roll(z, -(j * n) // k, dims=-1) for j in range(k)], dim=0)
 
-        out = self.heads(torch.cat([self.pinion_features(turned(p)),
-                                    self.gear_features(turned(g))], dim=1))
+        parts = [self.pinion_features(turned(p)), self.gear_features(turned(g))]
+        if views is not None:
+            parts.append(views.repeat(k, 1))
+        out = self.heads(torch.cat(parts, dim=1))
         return {t: v.reshape(k, b, *v.shape[1:]).mean(0) for t, v in out.items()}
