@@ -10,7 +10,7 @@ train.evaluate ... data.split=all out_dir=...``.
 A local fault adds a burst once per revolution at one unknown tooth. On each window the
 checkpoint's own front end gives the pinion's and the gear's line-clipped residual in units of
 its noise floor (``train.models.noise_floor``); the statistics are the largest energy of that
-residual over one tooth mesh (a triangular window, as ``train.models.centre_on_event``), that
+residual over one tooth mesh (a triangular window, ``train.models.mesh_smoothed``), that
 maximum over the median, and the largest single value, each the larger of the two shafts: an
 energy detector of a burst at an unknown place and of unknown shape. Printed: the area under
 the ROC curve of healthy windows against the faulty ones of each severity, for the classifier
@@ -29,18 +29,9 @@ from sklearn.metrics import roc_auc_score
 
 from train.data import GearWindows
 from train.engine import load_checkpoint
+from train.models import mesh_smoothed
 
 BATCH = 25
-
-
-def mesh_energy(z, samples_per_mesh):
-    """Energy of ``z`` (batch, n) smoothed by a triangular window one tooth mesh long."""
-    half = max(1, samples_per_mesh // 2)
-    smooth = z.double().pow(2)
-    for _ in range(2):
-        wrapped = torch.cat([smooth, smooth[:, :half - 1]], dim=1)
-        smooth = torch.nn.functional.avg_pool1d(wrapped[:, None], half, stride=1)[:, 0]
-    return smooth
 
 
 def statistics(model, ds):
@@ -61,7 +52,7 @@ def statistics(model, ds):
                                                                              s + BATCH))])
             row = []
             for z in model.averages(x):
-                e = mesh_energy(z[:, channel], model.samples_per_mesh)
+                e = mesh_smoothed(z[:, channel].double().pow(2), model.samples_per_mesh)
                 peak = e.max(1).values
                 row.append(torch.stack([peak, peak / e.median(1).values,
                                         z[:, channel].abs().max(1).values], 1))

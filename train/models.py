@@ -10,7 +10,7 @@ from torch import nn
 
 __all__ = ["WDCNN", "ResNet1D", "SpectrumCNN", "OrderTracked", "SynchronousAverages",
            "MultiHead", "CentredView", "standardise", "order_track", "minus_mesh_average",
-           "whiten", "clip_lines", "noise_floor", "centre_on_event"]
+           "whiten", "clip_lines", "noise_floor", "mesh_smoothed", "centre_on_event"]
 
 
 def standardise(x, eps: float = 1e-8):
@@ -379,6 +379,18 @@ def minus_mesh_average(y, samples_per_mesh: int):
     return (periods - periods.mean(2, keepdim=True)).reshape(b, c, n)
 
 
+def mesh_smoothed(energy, samples_per_mesh: int):
+    """``energy`` (batch, n), periodic, smoothed by a triangular window about one tooth mesh
+    long: two circular box means of ``samples_per_mesh // 2`` points. Element ``i`` of the
+    result is centred on point ``i + samples_per_mesh // 2 - 1`` (mod n) of the input."""
+    half = max(1, int(samples_per_mesh) // 2)
+    smooth = energy
+    for _ in range(2):  # mean of smooth[i:i + half], circularly
+        wrapped = torch.cat([smooth, smooth[:, :half - 1]], dim=1)
+        smooth = nn.functional.avg_pool1d(wrapped[:, None], half, stride=1)[:, 0]
+    return smooth
+
+
 def centre_on_event(z, energy, samples_per_mesh: int, points: int, offset=None):
     """The ``points`` grid points of periodic signals ``z`` (batch, c, n) centred on the tooth
     mesh where ``energy`` (batch, n) sums highest: (batch, c, points).
@@ -393,12 +405,8 @@ def centre_on_event(z, energy, samples_per_mesh: int, points: int, offset=None):
     b, c, n = z.shape
     if not 1 <= points <= n:
         raise ValueError(f"points must be between 1 and the period {n}, got {points}")
-    half = max(1, int(samples_per_mesh) // 2)
-    smooth = energy
-    for _ in range(2):  # sums[i] over energy[i:i + half], circularly
-        wrapped = torch.cat([smooth, smooth[:, :half - 1]], dim=1)
-        smooth = nn.functional.avg_pool1d(wrapped[:, None], half, stride=1)[:, 0]
-    centre = smooth.argmax(dim=1) + (half - 1)
+    smooth = mesh_smoothed(energy, samples_per_mesh)
+    centre = smooth.argmax(dim=1) + (max(1, int(samples_per_mesh) // 2) - 1)
     if offset is not None:
         centre = centre + offset
     idx = (centre[:, None] - points // 2 + torch.arange(points, device=z.device)) % n
