@@ -13,7 +13,7 @@ in the vibration itself: rounds of 24 candidates drawn around the best so far (G
 the parameters scaled to their ranges, shrinking when a round finds nothing better), each round
 one ``simulate_batch`` call with the instance's own operating point, manufacturing errors,
 housing and initial angle, its noise variance as the dataset's (``datagen.detectability``).
-It starts from the spall twin and from the stiffness refit.
+It starts from the nearer (in d') of the spall twin and the stiffness refit.
 
 With ``--free-gain`` each spall's vibration is also scaled by the gain that brings it nearest
 the composite's (least squares): the synchronous-average models see their input in units of the
@@ -32,8 +32,9 @@ most, docs/training.md), drawn from the dataset config given by the overrides (d
 What is printed, per instance and as medians per severity: ``d'`` against the spall twin, the
 stiffness refit and the vibration search's best. A search finds an upper bound on the distance
 to the nearest spall, so its ``d'`` and the error ``Phi(-d'/2)`` of an oracle choosing between
-the composite and that spall give a lower bound on a classifier's error on these windows,
-tighter than the twin's wherever the search comes closer.
+the composite and that spall say how near the two classes come on these windows (a
+classifier that must tell the composite from that spall does no better on the pair), more
+so than the twin's wherever the search comes closer.
 """
 
 from __future__ import annotations
@@ -137,8 +138,10 @@ def search(first, first_d, distance, template, ranges, gear, rng):
     best_u, best_d, trace = to_unit(first, ranges, gear), first_d, []
 
     def admissible(spalls):
-        lo, hi = ranges[1]
-        return [sp for sp in spalls if lo <= sp.length <= hi and on_the_tooth(sp, gear)]
+        # within the ranges (the centre too: an edge scan moves it), so that the spall kept
+        # is the one measured, not one clipped by to_unit
+        return [sp for sp in spalls if ranges[0, 0] <= sp.center <= ranges[0, 1]
+                and ranges[1, 0] <= sp.length <= ranges[1, 1] and on_the_tooth(sp, gear)]
 
     def rounds(n, step, best_u, best_d):
         for _ in range(n):

@@ -805,22 +805,30 @@ def test_the_noise_floor_of_a_residual_is_the_noise_whatever_its_level():
 
 
 def test_the_centred_view_puts_the_strongest_burst_in_its_middle_wherever_it_is():
-    # a burst of 10 points (a quarter of a mesh) at any place of a revolution, across its end
-    # too, lands on the middle of the view to within a point, and so does the same average
-    # turned by any angle (the view does not see where the window began); an offset moves it
-    from train.models import centre_on_event
+    # a symmetric burst of 11 points (a quarter of a mesh) at any place of a revolution,
+    # across its end too, has its peak exactly on the middle of the view, and so does the
+    # same average turned by any angle (the view does not see where the window began); an
+    # offset moves it
+    from train.models import centre_on_event, mesh_smoothed
     rng = np.random.default_rng(3)
     n, spm, points = 26 * 40, 40, 240
     starts = np.array([0, 7, 500, 1035, 1039, 333])
-    z = torch.from_numpy(rng.normal(0, 0.05, (starts.size, 2, n)))
+    z = torch.from_numpy(rng.normal(0, 0.01, (starts.size, 2, n)))
     for k, s in enumerate(starts):
-        idx = (s + np.arange(10)) % n
-        z[k, :, idx] += torch.from_numpy(np.hanning(12)[1:-1] * 2.0)
+        idx = (s + np.arange(11)) % n
+        z[k, :, idx] += torch.from_numpy(np.hanning(13)[1:-1] * 2.0)
     energy = z.pow(2).sum(1)
     view = centre_on_event(z, energy, spm, points)
     assert view.shape == (starts.size, 2, points)
     peak = view[:, 0].abs().argmax(1).numpy()
-    assert np.all(np.abs(peak - (points // 2 + 0.5)) <= 1.5), peak
+    np.testing.assert_array_equal(peak, points // 2)
+    # the smoothing is a triangle of 39 points whose element i is centred on input point
+    # i + 19: an impulse at 500 peaks at 481
+    impulse = torch.zeros(1, n, dtype=torch.float64)
+    impulse[0, 500] = 1.0
+    smooth = mesh_smoothed(impulse, spm)[0]
+    assert int(smooth.argmax()) == 481 and int((smooth > 0).sum()) == 39
+    torch.testing.assert_close(smooth.sum(), torch.tensor(1.0, dtype=torch.float64))
     for turn in (1, 260, 999):
         rolled = torch.roll(z, turn, dims=-1)
         torch.testing.assert_close(centre_on_event(rolled, rolled.pow(2).sum(1), spm, points),
