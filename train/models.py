@@ -398,9 +398,10 @@ def centre_on_event(z, energy, samples_per_mesh: int, points: int, offset=None):
     ``energy`` is smoothed circularly (``z`` is one revolution of a synchronous average, its
     end joins its start) by a triangular window one tooth mesh long (two box sums of half a
     mesh: a peak, not a plateau, for a burst shorter than a mesh); the output is centred on the
-    smoothed energy's maximum, plus ``offset`` (batch,) points when given (a training jitter). A local fault's burst is the strongest event of a residual once it stands
-    out of the noise, so the output shows the faulty tooth's mesh always at the same place;
-    without a fault it is where the noise peaked.
+    smoothed energy's maximum, plus ``offset`` (batch,) points when given (a training jitter).
+    A local fault's burst is the strongest event of a residual once it stands out of the
+    noise, so the output shows the faulty tooth's mesh always at the same place; without a
+    fault it is where the noise peaked.
     """
     b, c, n = z.shape
     if not 1 <= points <= n:
