@@ -40,13 +40,13 @@ so than the twin's wherever the search comes closer.
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 
 import numpy as np
 from scipy.special import ndtr
 
-from datagen.detectability import _compose, _noise_variance, nearest_single_type
+from datagen.detectability import (_compose, _noise_variance, _refit_bounds,
+                                   nearest_single_type)
 from datagen.generate import prepare_config
 from datagen.sampling import grid_speed_range, sample_instance, speed_bands
 from gearsim import Crack, Spall, simulate_batch
@@ -78,14 +78,12 @@ def same_tooth_composites(cfg, pair, per_level, limit=5000):
     return found
 
 
-def spall_ranges(cfg, pair, member):
-    """(low, high) of centre radius, length, width, depth (m) and offset fraction (-1 to 1)."""
-    sc, gear = cfg.scenario, getattr(pair, member)
-    span = lambda v: (float(np.min(v)), float(np.max(v)))   # noqa: E731
-    w = span(sc.spall_width_fraction)
-    return np.array([(float(pair.start_of_active_profile(member)), float(gear.addendum_radius)),
-                     span(sc.spall_length), (w[0] * gear.face_width, w[1] * gear.face_width),
-                     span(sc.spall_depth), (-1.0, 1.0)])
+def spall_ranges(cfg, pair, spall):
+    """(low, high) of centre radius, length, width, depth (m), as the stiffness refit's
+    (``datagen.detectability._refit_bounds``), and the offset fraction (-1 to 1)."""
+    r = _refit_bounds(cfg.scenario, spall, getattr(pair, spall.member),
+                      pair.start_of_active_profile(spall.member))
+    return np.array([r[k] for k in ("center", "length", "width", "depth")] + [(-1.0, 1.0)])
 
 
 def to_spall(u, template, ranges, gear):
@@ -191,7 +189,7 @@ def main(argv):
             crack = next(f for f in it["faults"] if isinstance(f, Crack))
             twin = next(f for f in it["faults"] if isinstance(f, Spall))
             gear = getattr(pair, twin.member)
-            ranges = spall_ranges(cfg, pair, twin.member)
+            ranges = spall_ranges(cfg, pair, twin)
             target, start_spall = it["faults"], twin
             if check:  # a known answer: the twin alone, searched for from 0.2 mm away
                 target = (twin,)
