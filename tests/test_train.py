@@ -523,7 +523,7 @@ def test_band_limited_order_tracking_is_exact_where_linear_interpolation_is_not(
     for interp in ("lanczos", "linear"):
         y, first = order_track(torch.from_numpy(x), -1, spr, spr * revs, interp)
         y = y[0, 0].numpy().astype(float)
-        start = phi[first]             # the grid starts on the angle of raw sample `first`
+        start = phi[int(first[0])]     # the grid starts on the angle of raw sample `first`
         grid = start + np.arange(spr * revs) * 2 * np.pi / spr
         exact = sum(a * np.cos(k * grid + 0.1 * k) for k, a in orders.items())
         errors[interp] = np.sqrt(np.mean((y - exact) ** 2) / np.mean(exact ** 2))
@@ -543,8 +543,33 @@ def test_order_tracking_in_chunks_changes_nothing(monkeypatch):
     whole, first = models.order_track(x, -1, 1040, 2 * 1040 + 7)
     monkeypatch.setattr(models, "TRACK_CHUNK_ELEMENTS", 1)
     chunked, first_c = models.order_track(x, -1, 1040, 2 * 1040 + 7)
-    assert first_c == first and chunked.shape == whole.shape
+    assert torch.equal(first_c, first) and chunked.shape == whole.shape
     torch.testing.assert_close(chunked, whole, rtol=0, atol=1e-6)
+
+
+def test_order_tracking_of_a_window_does_not_depend_on_its_batch():
+    # the kernel of a slow window is wider (more raw samples per grid step); each window's grid
+    # starts at its own kernel's half-width, so a 1200 rpm window tracked alone or beside a
+    # 400 rpm one gives the same points and the same whole revolutions. With one margin for
+    # the batch (the widest kernel's) the fast window's grid started 19 samples later, its
+    # averages were rotated and could lose a revolution to the company it kept.
+    import train.models as models
+    orders = {26 * k: 1.0 / k for k in range(1, 6)} | {1: 0.5}
+    fast, _ = _encoder_window(orders, rpm=1200.0, n=8192, chirp=0.0)
+    slow, _ = _encoder_window(orders, rpm=400.0, n=8192, chirp=0.0)
+    fast, both = torch.from_numpy(fast), torch.from_numpy(np.concatenate([fast, slow]))
+    alone, start_alone = models.order_track(fast, -1, 1040, 6 * 1040)
+    batched, start_batched = models.order_track(both, -1, 1040, 6 * 1040)
+    assert int(start_batched[1]) > int(start_batched[0]) == int(start_alone[0])
+    torch.testing.assert_close(batched[:1], alone, rtol=0, atol=1e-6)
+    model = models.SynchronousAverages(
+        in_channels=2, classes={"fault_type": 4},
+        inner={"_target_": "train.models.WDCNN", "standardise": False}, pinion_teeth=26,
+        gear_teeth=31, pinion_revolutions=2, gear_revolutions=2, max_pinion_revolutions=8,
+        max_gear_revolutions=7)
+    assert torch.equal(model._track(both)[1][:1], model._track(fast)[1])
+    for a, b in zip(model.averages(both), model.averages(fast)):
+        torch.testing.assert_close(a[:1], b, rtol=0, atol=1e-5)
 
 
 def test_order_tracking_low_passes_instead_of_aliasing():

@@ -208,7 +208,7 @@ def order_track(x, angle_channel: int, samples_per_rev: int, n_points: int,
 
     Returns ``(y, start)``: ``y`` (batch, channels - 1, n_points) at ``2 pi / samples_per_rev``
     steps from the angle of raw sample ``start`` (points past the window's end repeat its last
-    angle), and ``start``.
+    angle), and ``start`` (batch,), each window's own (its kernel's half-width).
 
     Band-limited interpolation: each point is a Lanczos-windowed sinc sum over the raw samples
     around its fractional time index (``lanczos_taps`` lobes), with the kernel stretched to
@@ -224,14 +224,19 @@ def order_track(x, angle_channel: int, samples_per_rev: int, n_points: int,
     n_raw, n = phi.shape[1], int(n_points)
     step = 2 * torch.pi / samples_per_rev
     if interpolation == "linear":
-        margin, s, half = 0, None, 0
+        margin = torch.zeros(phi.shape[0], dtype=torch.long, device=x.device)
+        s, half = None, 0
     else:
-        # raw samples per grid step (over the window), the kernel's stretch and half-width
+        # raw samples per grid step (over the window), the kernel's stretch and half-width:
+        # the tensors are as wide as the widest kernel of the batch, but each window's grid
+        # starts its own kernel's half-width in (taps past its own support weigh 0), so a
+        # window's result does not depend on the windows batched with it
         raw_per_step = (n_raw - 1) * step / torch.clamp(phi[:, -1] - phi[:, 0], min=1e-12)
         s = torch.clamp(raw_per_step, min=1.0) / cutoff
         half = int(math.ceil(lanczos_taps * float(s.max())))
-        margin = min(half, (n_raw - 2) // 2)
-    lo_phi, hi_phi = phi[:, margin:margin + 1], phi[:, n_raw - 1 - margin:n_raw - margin]
+        margin = torch.ceil(lanczos_taps * s).long().clamp(max=(n_raw - 2) // 2)
+    lo_phi = torch.gather(phi, 1, margin[:, None])
+    hi_phi = torch.gather(phi, 1, (n_raw - 1 - margin)[:, None])
     grid = lo_phi + torch.arange(n, dtype=phi.dtype, device=x.device) * step
     grid = torch.minimum(grid, hi_phi)
     hi = torch.searchsorted(phi.contiguous(), grid.contiguous()).clamp(1, n_raw - 1)
@@ -243,7 +248,7 @@ def order_track(x, angle_channel: int, samples_per_rev: int, n_points: int,
         w = frac.to(x.dtype)[:, None]
         idx_lo = lo[:, None].expand(-1, c, -1)
         idx_hi = hi[:, None].expand(-1, c, -1)
-        return torch.gather(vib, 2, idx_lo) * (1 - w) + torch.gather(vib, 2, idx_hi) * w, 0
+        return torch.gather(vib, 2, idx_lo) * (1 - w) + torch.gather(vib, 2, idx_hi) * w, margin
     # the kernel tabulated per window at KERNEL_ROWS fractions of a sample and interpolated
     # linearly between rows (2.6 times faster than evaluating it per point; the rows sum to
     # one, so do their blends; the difference is about 4e-6 of the RMS)
@@ -771,7 +776,8 @@ class SynchronousAverages(nn.Module):
         # the grid runs from the angle of raw sample `margin` in steps of 2 pi / period and
         # stops at that of sample n_raw - 1 - margin (order_track); the points up to it count
         phi = _unwrap(x[:, a % x.shape[1]].to(torch.float64))
-        span = phi[:, phi.shape[1] - 1 - margin] - phi[:, margin]
+        span = (torch.gather(phi, 1, (phi.shape[1] - 1 - margin)[:, None])
+                - torch.gather(phi, 1, margin[:, None]))[:, 0]
         step = 2 * torch.pi / self.pinion_period
         valid = torch.floor(span / step + 1e-9).long() + 1
         return y, valid.clamp(1, n)
