@@ -7,8 +7,12 @@ data:
 out_dir: null
 eval_turns: null   # tsa_cnn: logits averaged over this many equal turns of the averages
                    # (null: the checkpoint's own model.eval_turns)
+defaults:
+  - override hydra/job_logging: disabled   # nothing written but what is asked for
+  - _self_
 hydra:
   run:
-    dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}
+    dir: .
+  output_subdir: null
   job:
     chdir: false

@@ -6,8 +6,12 @@ rpm: null
 variable: null          # MATLAB variable name (default: the largest numeric array)
 out: null               # a CSV file for every window's predictions and probabilities
 eval_turns: null        # tsa_cnn: logits averaged over this many turns (null: the checkpoint's)
+defaults:
+  - override hydra/job_logging: disabled   # nothing written but what is asked for
+  - _self_
 hydra:
   run:
-    dir: outputs/predict/${now:%Y-%m-%d_%H-%M-%S}
+    dir: .
+  output_subdir: null
   job:
     chdir: false

@@ -34,12 +34,11 @@ from gearsim.dynamics import simulate_batch
 
 from .config import validate
 from .sampling import build_pair, grid_speed_range, sample_instance, speed_bands
-from .schema import (CLASS_NAMES, FORMAT_NAME, LIBVER, SCHEMA_VERSION, DatasetError,
-                     check_dataset, create_dataset, write_attributes_digest)
+from .schema import (CHANNEL_UNITS, CLASS_NAMES, FORMAT_NAME, LIBVER, SCHEMA_VERSION,
+                     DatasetError, check_dataset, create_dataset, write_attributes_digest)
 
 __all__ = ["run", "generate_shard", "compute_shard", "write_shard", "config_hash"]
 
-UNITS = {"housing_acceleration": "m/s^2", "dte": "m", "mesh_force": "N", "pinion_angle": "rad"}
 _RUNTIME_KEYS = ("workers", "overwrite", "keep_parts", "progress", "out", "hydra", "executor",
                  "dask")
 
@@ -365,7 +364,7 @@ def _assemble(cfg, parts: Path, n_shards: int, out: Path):
             f.attrs["config_hash"] = config_hash(cfg)
             f.attrs["sample_rate"] = float(cfg.sample_rate)
             f.attrs["channel_names"] = list(cfg.channels)
-            f.attrs["channel_units"] = [UNITS[c] for c in cfg.channels]
+            f.attrs["channel_units"] = [CHANNEL_UNITS[c] for c in cfg.channels]
             f.attrs["domain"] = str(cfg.domain.name)
             write_attributes_digest(f)
         _fsync_replace(tmp, out)

@@ -1,10 +1,14 @@
-"""``python -m datagen.ingest --out FILE --labels LABELS.csv --sample-rate HZ [--window N]``.
+"""``python -m datagen.ingest --out FILE --labels LABELS.csv --sample-rate HZ [--window N]
+[--channels housing_acceleration,pinion_angle] [--variable NAME]``.
 
 Turns recordings from a real rig plus their labels into the dataset schema (docs/dataset.md), so
 they are evaluated like generated data (``python -m train.evaluate``). ``LABELS.csv`` has a header
 and the columns ``file, fault_type, severity, location`` and optionally ``split`` (default test)
 and ``rpm``; ``file`` is relative to the labels file. Each recording becomes one instance. A
-healthy recording has severity 0 and location none, a faulty one neither. An existing ``--out``
+healthy recording has severity 0 and location none, a faulty one neither. ``--channels`` names
+the recordings' channels in their order (default: one ``housing_acceleration``); a
+``pinion_angle`` channel is checked to be an encoder's angle in rad wrapped to [0, 2 pi),
+turning at the row's rpm if one is given. An existing ``--out``
 is replaced only with ``--overwrite``; the file is written under a temporary name and renamed,
 so an error or an interruption (SIGINT, SIGTERM) leaves nothing under the final name.
 """
@@ -25,9 +29,9 @@ from gearsim import ParameterError
 from gearsim._validation import check_integer, check_output_file, check_positive
 
 from .config import FAULT_TYPES, LOCATIONS, SPLITS
-from .recordings import cut_windows, read_recording
-from .schema import (CLASS_NAMES, FORMAT_NAME, LIBVER, SCHEMA_VERSION, create_dataset,
-                     write_attributes_digest)
+from .recordings import check_live_channels, check_shaft_angle, cut_windows, read_recording
+from .schema import (CHANNEL_UNITS, CLASS_NAMES, FORMAT_NAME, LIBVER, SCHEMA_VERSION,
+                     create_dataset, write_attributes_digest)
 
 __all__ = ["ingest", "main"]
 
@@ -64,18 +68,37 @@ def _read_labels(labels: Path) -> list:
     return rows
 
 
+def _channels(channels) -> list:
+    """``--channels``: names of the recordings' channels, each one of the schema's once."""
+    if channels is None:
+        return ["housing_acceleration"]
+    names = [c.strip() for c in (channels.split(",") if isinstance(channels, str)
+                                 else channels)]
+    unknown = [c for c in names if c not in CHANNEL_UNITS]
+    if unknown or len(set(names)) != len(names) or not names:
+        raise ParameterError(f"--channels must name each channel once, from "
+                             f"{', '.join(CHANNEL_UNITS)}; got {','.join(names)!r}")
+    return names
+
+
 def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None = None,
-           channel_name: str = "housing_acceleration", overwrite: bool = False) -> dict:
+           channels=None, variable: str | None = None, overwrite: bool = False) -> dict:
     """Write the dataset; return counts. Nothing is left under ``out`` on error.
 
     ``sample_rate`` (Hz) is the recordings' (a WAV file's own rate must agree); ``window`` and
-    ``hop`` (samples) cut each recording into windows; ``overwrite`` allows replacing ``out``.
+    ``hop`` (samples) cut each recording into windows; ``channels`` names the recordings'
+    channels in order (a list or a comma-separated string; default one
+    ``housing_acceleration``), ``variable`` the signal's variable in MATLAB files;
+    ``overwrite`` allows replacing ``out``. A recording that cannot be read or cut, has a
+    constant channel, an encoder channel that is not a wrapped angle in rad at the row's rpm,
+    or values beyond float32 is an error naming its labels line.
     """
     import h5py
 
     sample_rate = check_positive("sample_rate", sample_rate)
     window = check_integer("window", window, minimum=1)
     hop = None if hop is None else check_integer("hop", hop, minimum=1)
+    names = _channels(channels)
     out = check_output_file("--out", out)
     if out.exists() and not overwrite:
         raise ParameterError(f"--out {out} exists; pass --overwrite to replace it")
@@ -83,20 +106,23 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
     rows = _read_labels(labels)
     sig, lab, speeds = [], {k: [] for k in ("fault_type", "severity", "location", "split",
                                             "instance_id")}, []
-    n_channels = None
+    n_channels = len(names)
     for i, row in enumerate(rows):
         line = i + 2
-        x, file_rate = read_recording(labels.parent / row["file"])
-        if file_rate is not None and abs(file_rate - sample_rate) > 1e-9 * sample_rate:
-            raise ParameterError(f"labels line {line}: {row['file']} is sampled at "
-                                 f"{file_rate:g} Hz, not --sample-rate {sample_rate:g}")
-        if n_channels is None:
-            n_channels = x.shape[0]
-        elif x.shape[0] != n_channels:
-            raise ParameterError(f"labels line {line}: {x.shape[0]} channels, earlier "
-                                 f"recordings have {n_channels}")
-        w = cut_windows(x, window, hop)
-        sig.append(w.astype(np.float32))
+        rpm = (row.get("rpm") or "").strip()
+        if rpm:
+            try:
+                rpm = float(rpm)
+            except ValueError:
+                raise ParameterError(f"labels line {line}: rpm must be a number, got "
+                                     f"{rpm!r}") from None
+            rpm = check_positive(f"labels line {line}: rpm", rpm)
+        try:
+            w = _windows(labels.parent / row["file"], sample_rate, window, hop, names, variable,
+                         rpm or None)
+        except ParameterError as exc:
+            raise ParameterError(f"labels line {line}: {exc}") from None
+        sig.append(w)
         codes = {"fault_type": _label(row, "fault_type", FAULT_TYPES, line),
                  "severity": _label(row, "severity", ("0", "1", "2", "3"), line),
                  "location": _label(row, "location", LOCATIONS, line),
@@ -112,14 +138,6 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
         for k, v in codes.items():
             lab[k].append(np.full(w.shape[0], v, dtype=np.int8))
         lab["instance_id"].append(np.full(w.shape[0], i, dtype=np.int64))
-        rpm = (row.get("rpm") or "").strip()
-        if rpm:
-            try:
-                rpm = float(rpm)
-            except ValueError:
-                raise ParameterError(f"labels line {line}: rpm must be a number, got "
-                                     f"{rpm!r}") from None
-            rpm = check_positive(f"labels line {line}: rpm", rpm)
         speeds.append(rpm if rpm else np.nan)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
     try:
@@ -135,9 +153,9 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
             create_dataset(f, "instances/file", np.array([r["file"] for r in rows], dtype=object))
             f.attrs.update({"format": FORMAT_NAME, "schema_version": SCHEMA_VERSION,
                             "package_version": gearsim.__version__, "sample_rate": sample_rate,
-                            "channel_names": [channel_name] * n_channels if n_channels == 1
-                            else [f"{channel_name}_{c}" for c in range(n_channels)],
-                            "channel_units": ["m/s^2"] * n_channels, "domain": "recorded",
+                            "channel_names": names,
+                            "channel_units": [CHANNEL_UNITS[c] for c in names],
+                            "domain": "recorded",
                             "config": f"ingested from {labels}"})
             write_attributes_digest(f)
         os.replace(tmp, out)
@@ -147,6 +165,27 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
     return {"recordings": len(rows), "windows": int(sum(s.shape[0] for s in sig))}
 
 
+def _windows(path, sample_rate, window, hop, names, variable, rpm) -> np.ndarray:
+    """One recording's windows (windows, channels, window) in float32, checked."""
+    x, file_rate = read_recording(path, variable)
+    if file_rate is not None and abs(file_rate - sample_rate) > 1e-9 * sample_rate:
+        raise ParameterError(f"{path} is sampled at {file_rate:g} Hz, not --sample-rate "
+                             f"{sample_rate:g}")
+    if x.shape[0] != len(names):
+        raise ParameterError(f"{path} has {x.shape[0]} channel(s), --channels names "
+                             f"{len(names)} ({','.join(names)})")
+    w = cut_windows(x, window, hop)
+    check_live_channels(w, f"input {path}")
+    if "pinion_angle" in names:
+        check_shaft_angle(x, names.index("pinion_angle"), sample_rate, rpm, where=f"input {path}")
+    with np.errstate(over="ignore"):
+        w = w.astype(np.float32)
+    if not np.all(np.isfinite(w)):
+        raise ParameterError(f"input {path}: values up to {np.abs(x).max():.3g} exceed float32 "
+                             f"(largest {np.finfo(np.float32).max:.3g}; check the units)")
+    return w
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m datagen.ingest", description=__doc__)
     p.add_argument("--out", required=True)
@@ -154,12 +193,18 @@ def main(argv=None) -> int:
     p.add_argument("--sample-rate", type=float, required=True)
     p.add_argument("--window", type=int, default=4096)
     p.add_argument("--hop", type=int, default=None)
+    p.add_argument("--channels", default=None,
+                   help="the recordings' channels in order, comma-separated, from "
+                   f"{', '.join(CHANNEL_UNITS)} (default: housing_acceleration)")
+    p.add_argument("--variable", default=None,
+                   help="the signal's variable in MATLAB files with several arrays")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     a = p.parse_args(argv)
     # SIGTERM as an exception, so the temporary file is removed as on any other error
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        r = ingest(a.out, a.labels, a.sample_rate, a.window, a.hop, overwrite=a.overwrite)
+        r = ingest(a.out, a.labels, a.sample_rate, a.window, a.hop, channels=a.channels,
+                   variable=a.variable, overwrite=a.overwrite)
     except ParameterError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -10,7 +10,7 @@ import numpy as np
 from gearsim import ParameterError
 from gearsim._validation import check_integer
 
-__all__ = ["read_recording", "cut_windows", "FORMATS"]
+__all__ = ["read_recording", "cut_windows", "check_live_channels", "check_shaft_angle", "FORMATS"]
 
 FORMATS = (".csv", ".npy", ".wav", ".mat")
 
@@ -18,10 +18,12 @@ FORMATS = (".csv", ".npy", ".wav", ".mat")
 def read_recording(path, variable: str | None = None) -> tuple[np.ndarray, float | None]:
     """Return ``(signal (channels, n) float64, sample rate from the file or None)``.
 
-    CSV: one column per channel (a header line is skipped). NPY: (n,) or (channels, n). WAV: the
-    file's rate. MAT (also MATLAB's -v7.3 HDF5 format): ``variable`` or the largest numeric
-    array. Anything unreadable, non-numeric, empty or not finite is a ParameterError naming the
-    file.
+    CSV: one column per channel (a header line is skipped). NPY: (n,), (channels, n) or
+    (n, channels) (a 2-D array with more rows than columns is read as one column per channel,
+    as MATLAB arrays are). WAV: the file's rate. MAT (also MATLAB's -v7.3 HDF5 format):
+    ``variable``, or the only array of more than one element (a file with several, e.g. a
+    time vector beside the signal, needs ``variable``). Anything unreadable, non-numeric,
+    empty or not finite is a ParameterError naming the file.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -67,6 +69,8 @@ def _read(path: Path, suffix: str, variable: str | None):
         x = x.T
     elif suffix == ".npy":
         x = np.load(path, allow_pickle=False)
+        if x.ndim == 2 and x.shape[0] > x.shape[1]:  # (samples, channels)
+            x = x.T
     elif suffix == ".wav":
         from scipy.io import wavfile
         rate, x = wavfile.read(path)
@@ -83,11 +87,17 @@ def _read(path: Path, suffix: str, variable: str | None):
                                      f"{sorted(data)}")
             x = data[variable]
         else:
-            arrays = [v for v in data.values() if isinstance(v, np.ndarray)
-                      and np.issubdtype(v.dtype, np.number)]
+            arrays = {k: v for k, v in data.items() if isinstance(v, np.ndarray)
+                      and np.issubdtype(v.dtype, np.number) and v.size > 1}
             if not arrays:
                 raise ParameterError(f"input {path}: no numeric array")
-            x = max(arrays, key=lambda a: a.size)
+            if len(arrays) > 1:  # which one is the signal is not for the reader to guess
+                raise ParameterError(
+                    f"input {path}: holds {len(arrays)} arrays ("
+                    + ", ".join(f"{k} {v.shape}" for k, v in sorted(arrays.items()))
+                    + "); name the signal's with variable=NAME (train.predict) or "
+                    "--variable NAME (datagen.ingest)")
+            x = next(iter(arrays.values()))
         x = np.squeeze(np.asarray(x))
         if x.ndim == 2 and x.shape[0] > x.shape[1]:
             x = x.T
@@ -114,3 +124,51 @@ def cut_windows(x: np.ndarray, window: int, hop: int | None = None) -> np.ndarra
                              f"{window} samples")
     starts = np.arange(0, n - window + 1, hop)
     return np.stack([x[:, s:s + window] for s in starts])
+
+
+def check_live_channels(windows: np.ndarray, where) -> None:
+    """Refuse windows (windows, channels, n) with a channel that is constant over a whole
+    window: a dead or disconnected sensor, nothing to classify. ``where`` names the input in
+    the message."""
+    flat = np.argwhere(np.ptp(windows, axis=2) == 0.0)
+    if flat.size:
+        window, channel = (int(v) for v in flat[0])
+        n = windows.shape[2]
+        raise ParameterError(f"{where}: channel {channel} is constant over window {window} "
+                             f"(samples {window * n} to {(window + 1) * n}; a dead or "
+                             "disconnected sensor?)")
+
+
+#: how far the speed an encoder channel implies may lie from a stated rpm (a fraction)
+RPM_TOLERANCE = 0.05
+
+
+def check_shaft_angle(x: np.ndarray, channel: int, sample_rate: float, rpm=None,
+                      where="input") -> float:
+    """Check that channel ``channel`` of a recording (channels, n) is a shaft encoder's angle
+    as the datasets store it (``pinion_angle``: rad, wrapped to [0, 2 pi), turning forward),
+    and return the mean speed it implies (rpm).
+
+    A recording whose channels are in another order, an angle in degrees or an unwrapped
+    angle is refused with a message that says so, and so is an ``rpm`` (if given) more than
+    ``RPM_TOLERANCE`` away from the encoder's own speed; ``sample_rate`` in Hz.
+    """
+    a = np.asarray(x[channel], dtype=np.float64)
+    lo, hi = float(a.min()), float(a.max())
+    if lo < -1e-6 or hi > 2 * np.pi + 1e-6:
+        raise ParameterError(
+            f"{where}: channel {channel} must be the pinion's encoder angle in rad wrapped to "
+            f"[0, 2 pi) (pinion_angle, as in the training data); its values span "
+            f"[{lo:.4g}, {hi:.4g}] (an angle in degrees or unwrapped, or the channels in "
+            "another order?)")
+    d = np.diff(a)
+    d -= 2 * np.pi * np.round(d / (2 * np.pi))
+    turned = float(d.sum())
+    if not turned > 0:
+        raise ParameterError(f"{where}: the encoder angle in channel {channel} does not turn "
+                             f"forward (it moves {turned:.3g} rad over the recording)")
+    speed = turned / (2 * np.pi) / ((a.size - 1) / sample_rate) * 60.0
+    if rpm is not None and abs(speed - rpm) > RPM_TOLERANCE * rpm:
+        raise ParameterError(f"{where}: rpm={rpm:g} disagrees with the {speed:.1f} rpm that "
+                             f"the encoder angle in channel {channel} gives")
+    return speed

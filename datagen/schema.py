@@ -33,6 +33,9 @@ __all__ = ["SCHEMA_VERSION", "FORMAT_NAME", "DatasetError", "check_dataset", "op
 
 SCHEMA_VERSION = 1
 FORMAT_NAME = "gearsim-dataset"
+#: the channels a dataset may hold and their units (``channel_names``, ``channel_units``)
+CHANNEL_UNITS = {"housing_acceleration": "m/s^2", "dte": "m", "mesh_force": "N",
+                 "pinion_angle": "rad"}
 LABELS = ("fault_type", "severity", "location", "instance_id", "split")
 CLASS_NAMES = {"fault_type": FAULT_TYPES, "severity": ("0", "1", "2", "3"),
                "location": LOCATIONS, "split": SPLITS}

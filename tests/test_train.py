@@ -1337,3 +1337,154 @@ def test_a_wav_with_a_metadata_chunk_is_read(tmp_path):
     (tmp_path / "cut.wav").write_bytes(raw[:len(raw) // 2])  # a truncated one is refused
     with pytest.raises(ParameterError, match="cut.wav: cannot read"):
         read_recording(tmp_path / "cut.wav")
+
+
+def test_a_mat_file_with_several_arrays_needs_its_variable_and_npy_reads_either_layout(
+        tmp_path):
+    # a time vector beside the signal, of the same length: which one is the signal is not for
+    # the reader to guess (it took the first of the largest, here the time vector)
+    from scipy.io import savemat
+
+    from datagen.recordings import read_recording
+    t = np.arange(3000) / 20000.0
+    acc = np.sin(2 * np.pi * 500 * t)
+    savemat(tmp_path / "tv.mat", {"t": t[None, :], "acc": acc[None, :], "fs": 20000.0})
+    with pytest.raises(ParameterError, match=r"holds 2 arrays \(acc \(1, 3000\), t \(1, 3000\)"
+                                             r"\); name the signal's with variable=NAME"):
+        read_recording(tmp_path / "tv.mat")
+    np.testing.assert_array_equal(read_recording(tmp_path / "tv.mat", "acc")[0], acc[None])
+    savemat(tmp_path / "one.mat", {"acc": acc[None, :], "fs": 20000.0})  # a scalar beside it
+    np.testing.assert_array_equal(read_recording(tmp_path / "one.mat")[0], acc[None])
+    two = np.stack([acc, 2 * acc])
+    np.save(tmp_path / "rows.npy", two)
+    np.save(tmp_path / "columns.npy", two.T)  # (samples, channels), as MATLAB and CSV lay it
+    for name in ("rows.npy", "columns.npy"):
+        np.testing.assert_array_equal(read_recording(tmp_path / name)[0], two)
+
+
+def test_ingest_names_the_line_of_a_recording_it_refuses_and_writes_nothing(dataset, tmp_path,
+                                                                            monkeypatch):
+    import datagen.ingest as ingest_module
+    from datagen.ingest import ingest
+    rec = np.load(_recording(tmp_path, dataset, "npy"))
+    cases = {  # recording -> words of the error
+        "short.npy": (rec[:500], r"labels line 3: recording of 500 samples is shorter than one "
+                                 r"window of 1024"),
+        "flat.npy": (np.full(rec.size, 0.25), r"labels line 3: input .*flat.npy: channel 0 is "
+                                              r"constant over window 0"),
+        "huge.npy": (rec * 1e38, r"labels line 3: input .*huge.npy: values up to .* exceed "
+                                 r"float32"),
+        "two.npy": (np.stack([rec, rec]), r"labels line 3: .*two.npy has 2 channel\(s\), "
+                                          r"--channels names 1 \(housing_acceleration\)"),
+    }
+    for name, (x, words) in cases.items():
+        np.save(tmp_path / name, x)
+        (tmp_path / "l.csv").write_text("file,fault_type,severity,location\n"
+                                        f"rec.npy,healthy,0,none\n{name},crack,1,gear\n")
+        with pytest.raises(ParameterError, match=words):
+            ingest(tmp_path / "o.h5", tmp_path / "l.csv", 20000.0, window=1024)
+        assert not (tmp_path / "o.h5").exists()
+    with pytest.raises(ParameterError, match="--channels must name each channel once, from "
+                                             "housing_acceleration, dte"):
+        ingest(tmp_path / "o.h5", tmp_path / "l.csv", 20000.0, window=1024,
+               channels="housing_acceleration,pinion_angel")
+    # an error while the file is written (a full disk, say) leaves no temporary file behind
+    (tmp_path / "l.csv").write_text("file,fault_type,severity,location\nrec.npy,healthy,0,none\n")
+    calls, original = [], ingest_module.create_dataset
+
+    def failing(f, name, data, **kw):  # the signals and the first labels, then the disk is full
+        calls.append(name)
+        if len(calls) > 2:
+            raise OSError("No space left on device")
+        return original(f, name, data, **kw)
+    monkeypatch.setattr(ingest_module, "create_dataset", failing)
+    with pytest.raises(OSError, match="No space left"):
+        ingest(tmp_path / "o.h5", tmp_path / "l.csv", 20000.0, window=1024)
+    assert len(calls) == 3 and not (tmp_path / "o.h5").exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".o.h5")] == []
+
+
+def test_an_encoder_recording_is_checked_against_the_checkpoints_channels(encoder_dataset,
+                                                                          tmp_path):
+    # the checkpoint records its channels; predict finds the encoder by name and refuses it
+    # in another place, in degrees or at another speed than rpm says; evaluate refuses a
+    # dataset whose channels are others; training refuses an angle_channel that is not the
+    # encoder
+    import h5py
+
+    from datagen.ingest import ingest
+    from datagen.schema import DatasetError
+    from train.predict import predict_recording
+    run(train_cfg(encoder_dataset, tmp_path / "s", "model=tsa_cnn", "data.augment.shift=0",
+                  "trainer.max_epochs=1", "baseline=false"))
+    ck_path = tmp_path / "s" / "best.pt"
+    _, ck = load_checkpoint(ck_path)
+    assert ck["channel_names"] == ["housing_acceleration", "pinion_angle"]
+    with h5py.File(encoder_dataset) as f:
+        window = f["signals"][0].astype(np.float64)  # (acceleration, angle) at 1200 rpm
+    np.save(tmp_path / "ok.npy", window)
+    r = predict_recording(ck_path, tmp_path / "ok.npy", 20000.0, rpm=1200.0)
+    assert r["windows"] == 1 and r["warning"] is None
+    cases = {"swapped.npy": (window[::-1], "channel 1 must be the pinion's encoder angle in rad"
+                                          r" wrapped to \[0, 2 pi\)"),
+             "degrees.npy": (np.stack([window[0], np.degrees(window[1])]), "an angle in degrees"),
+             "backwards.npy": (np.stack([window[0], 2 * np.pi - window[1]]),
+                               "does not turn forward")}
+    for name, (x, words) in cases.items():
+        np.save(tmp_path / name, np.ascontiguousarray(x))
+        with pytest.raises(ParameterError, match=words):
+            predict_recording(ck_path, tmp_path / name, 20000.0)
+    with pytest.raises(ParameterError, match="rpm=900 disagrees with the 1200.0 rpm"):
+        predict_recording(ck_path, tmp_path / "ok.npy", 20000.0, rpm=900.0)
+    np.save(tmp_path / "one.npy", window[:1])
+    with pytest.raises(ParameterError, match=r"expects 2 \(housing_acceleration, pinion_angle, "
+                                             r"in this order\)"):
+        predict_recording(ck_path, tmp_path / "one.npy", 20000.0)
+    # ingest: the channels named, the encoder checked at the row's rpm
+    labels = tmp_path / "l.csv"
+    labels.write_text("file,fault_type,severity,location,rpm\nok.npy,healthy,0,none,1200\n")
+    with pytest.raises(ParameterError, match="labels line 2: .*has 2 channel"):
+        ingest(tmp_path / "a.h5", labels, 20000.0, window=2048)
+    ingest(tmp_path / "a.h5", labels, 20000.0, window=2048,
+           channels="housing_acceleration,pinion_angle")
+    assert evaluate(ck_path, tmp_path / "a.h5", "test")["fault_type"]["confusion"]
+    ingest(tmp_path / "b.h5", labels, 20000.0, window=2048, channels="housing_acceleration,dte")
+    with pytest.raises(DatasetError, match="channels housing_acceleration, dte, the checkpoint"):
+        evaluate(ck_path, tmp_path / "b.h5", "test")
+    labels.write_text("file,fault_type,severity,location,rpm\nok.npy,healthy,0,none,800\n")
+    with pytest.raises(ParameterError, match="labels line 2: .*rpm=800 disagrees"):
+        ingest(tmp_path / "c.h5", labels, 20000.0, window=2048,
+               channels="housing_acceleration,pinion_angle")
+    with pytest.raises(ParameterError, match=r"model.angle_channel is channel 0 "
+                                             r"\(housing_acceleration\).*model.angle_channel=1"):
+        run(train_cfg(encoder_dataset, tmp_path / "bad", "model=tsa_cnn", "data.augment.shift=0",
+                      "model.angle_channel=0"))
+
+
+def test_the_checkpoints_speed_range_is_that_of_its_training_windows(trained, dataset):
+    # python -m train.predict warns of a speed outside the training range: the training
+    # split's, not the whole file's (the validation and test instances reach further here)
+    import h5py
+    with h5py.File(dataset) as f:
+        split, ids = f["labels/split"][()], f["labels/instance_id"][()]
+        speeds = f["instances/speed_rpm"][()]
+    training = speeds[np.unique(ids[split == 0])]
+    assert load_checkpoint(trained)[1]["speed_range_rpm"] == [float(training.min()),
+                                                              float(training.max())]
+    assert [training.min(), training.max()] != [speeds.min(), speeds.max()]
+
+
+def test_predict_and_evaluate_write_nothing_they_are_not_asked_for(trained, dataset, tmp_path):
+    import os
+    import subprocess
+    import sys
+    rec = _recording(tmp_path, dataset, "npy")
+    work = tmp_path / "cwd"
+    work.mkdir()
+    for args in (["train.predict", f"checkpoint={trained}", f"input={rec}", "sample_rate=10000"],
+                 ["train.predict", f"checkpoint={trained}", f"input={rec}", "sample_rate=20000"],
+                 ["train.evaluate", f"checkpoint={trained}", f"data.path={dataset}"]):
+        proc = subprocess.run([sys.executable, "-m", *args], cwd=work, capture_output=True,
+                              text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+        assert proc.returncode == (2 if "sample_rate=10000" in args else 0), proc.stderr
+        assert list(work.iterdir()) == []

@@ -267,6 +267,10 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
             raise DatasetError(f"{path}: windows of {info['samples']} samples x "
                                f"{len(info['channels'])} channels, the checkpoint {c} expects "
                                f"{ck['window_samples']} x {ck['in_channels']}")
+        if ck.get("channel_names") and list(info["channels"]) != list(ck["channel_names"]):
+            raise DatasetError(f"{path}: channels {', '.join(info['channels'])}, the checkpoint "
+                               f"{c} was trained on {', '.join(ck['channel_names'])} (in this "
+                               "order; datagen.ingest --channels names a recording's)")
         if abs(info["sample_rate"] - ck["sample_rate"]) > 1e-9 * ck["sample_rate"]:
             raise DatasetError(f"{path}: sampled at {info['sample_rate']:g} Hz, the checkpoint "
                                f"{c} was trained at {ck['sample_rate']:g} Hz")
@@ -558,6 +562,22 @@ def _resolve_revolutions(cfg, info, path) -> None:
             OmegaConf.update(cfg, f"model.{key}", max(least, n))
 
 
+def _check_angle_channel(model, info) -> None:
+    """An order-tracking model reads the shaft angle from ``model.angle_channel``: that must be
+    the dataset's encoder channel (``pinion_angle``), not a vibration channel."""
+    from .models import OrderTracked, SynchronousAverages
+    if not isinstance(model, (OrderTracked, SynchronousAverages)):
+        return
+    names = list(info["channels"])
+    angles = [i for i, name in enumerate(names) if name in ANGLE_CHANNELS]
+    if angles != [model.angle_channel]:
+        raise ParameterError(
+            f"model.angle_channel is channel {model.angle_channel} ({names[model.angle_channel]})"
+            f" of {', '.join(names)}; the model needs the encoder there: "
+            + (f"model.angle_channel={angles[0]}" if len(angles) == 1 else
+               "generate the dataset with channels=[housing_acceleration,pinion_angle]"))
+
+
 def _check_order_tracking(model, info, speed_range_rpm):
     """Warn when an order-tracking model asks for more revolutions than the slowest window
     has (the rest is padded); a synchronous average that would average padding is an error."""
@@ -610,12 +630,25 @@ def _resolve_teeth(cfg, path) -> None:
                                  f"{teeth} teeth: use model.{key}=auto")
 
 
-def _speed_range(path) -> list:
+def _speed_range(path, windows=None) -> list:
+    """The lowest and highest instance speed (rpm) of a dataset, or of the instances of
+    ``windows`` (window indices).
+
+    The front end's sizes (``auto`` revolutions, the check that every window can average them)
+    take the range of the whole file: a window's speed is an input that its own encoder
+    gives, not a label, and every window of the file must fit. The checkpoint's
+    ``speed_range_rpm``, which ``python -m train.predict`` warns against, is the training
+    windows' own."""
     import h5py
     with h5py.File(path, "r") as f:
         if "instances/speed_rpm" not in f:
             return [0.0, float("inf")]
         sp = f["instances/speed_rpm"][()]
+        if windows is not None:
+            ids = np.unique(f["labels/instance_id"][()][np.asarray(windows)])
+            table = f["instances/instance_id"][()]
+            order = np.argsort(table, kind="stable")
+            sp = sp[order[np.searchsorted(table[order], ids)]]
     return [float(sp.min()), float(sp.max())]
 
 
@@ -800,6 +833,7 @@ def _run(cfg, ctx) -> dict:
         raise
     model = model.to(device)
     _check_order_tracking(model, info, _speed_range(path))
+    _check_angle_channel(model, info)
     if ctx.is_main:  # after the checks of the config against the dataset and the model
         out_dir.mkdir(parents=True, exist_ok=True)
     model = ctx.wrap(model, find_unused_parameters=min(weights.values()) <= 0)
@@ -808,10 +842,11 @@ def _run(cfg, ctx) -> dict:
     loss_fn = torch.nn.CrossEntropyLoss()
     meta = {"format": CHECKPOINT_FORMAT, "schema_version": SCHEMA_VERSION,
             "config": OmegaConf.to_yaml(cfg), "classes": classes,
-            "in_channels": len(info["channels"]), "window_samples": info["samples"],
+            "in_channels": len(info["channels"]), "channel_names": list(info["channels"]),
+            "window_samples": info["samples"],
             "mean": [float(v) for v in mean], "std": [float(v) for v in std],
             "class_names": {t: list(CLASS_NAMES[t]) for t in TASKS},
-            "sample_rate": info["sample_rate"], "speed_range_rpm": _speed_range(path),
+            "sample_rate": info["sample_rate"], "speed_range_rpm": _speed_range(path, tr_idx),
             # which windows a data.train_windows subset holds (None: the whole split)
             "train_subset": (None if tr_idx.size == split_train.size else
                              hashlib.sha256(np.ascontiguousarray(tr_idx, dtype=np.int64)

@@ -18,7 +18,8 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
-from datagen.recordings import cut_windows, read_recording
+from datagen.recordings import (check_live_channels, check_shaft_angle, cut_windows,
+                                 read_recording)
 from gearsim import ParameterError
 from gearsim._validation import check_output_file, check_positive
 from gearsim.cli import exit_on_parameter_error
@@ -47,20 +48,21 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
     if abs(sample_rate - ck["sample_rate"]) > 1e-9 * ck["sample_rate"]:
         raise ParameterError(f"sample_rate must be {ck['sample_rate']:g} Hz (the training data's);"
                              f" got {sample_rate:g} Hz: resample the recording first")
+    names = ck.get("channel_names")  # checkpoints before 2026-12-22 do not record them
     if x.shape[0] != ck["in_channels"]:
         raise ParameterError(f"input has {x.shape[0]} channel(s), the checkpoint expects "
-                             f"{ck['in_channels']}")
-    lo, hi = ck["speed_range_rpm"]
+                             f"{ck['in_channels']}" + (f" ({', '.join(names)}, in this order)"
+                                                       if names else ""))
+    w = cut_windows(x, ck["window_samples"])
+    check_live_channels(w, f"input {path}")
     warning = None
+    if names and "pinion_angle" in names:  # the encoder: where it is, in rad, and its speed
+        speed = check_shaft_angle(x, names.index("pinion_angle"), sample_rate, rpm,
+                                  where=f"input {path}")
+        rpm = speed if rpm is None else rpm
+    lo, hi = ck["speed_range_rpm"]
     if rpm is not None and not lo <= rpm <= hi:
         warning = f"rpm {rpm:g} lies outside the training speed range [{lo:g}, {hi:g}]"
-    w = cut_windows(x, ck["window_samples"])
-    flat = np.argwhere(np.ptp(w, axis=2) == 0.0)
-    if flat.size:  # a dead or disconnected sensor: nothing to classify
-        window, channel = (int(v) for v in flat[0])
-        raise ParameterError(f"input {path}: channel {channel} is constant over window {window} "
-                             f"(samples {window * w.shape[2]} to {(window + 1) * w.shape[2]}; "
-                             "a dead or disconnected sensor?)")
     mean = np.asarray(ck["mean"])[None, :, None]
     std = np.asarray(ck["std"])[None, :, None]
     with np.errstate(over="ignore"):
