@@ -118,8 +118,8 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
                                      f"{rpm!r}") from None
             rpm = check_positive(f"labels line {line}: rpm", rpm)
         try:
-            w = _windows(labels.parent / row["file"], sample_rate, window, hop, names, variable,
-                         rpm or None)
+            w, rpm = _windows(labels.parent / row["file"], sample_rate, window, hop, names,
+                              variable, rpm or None)
         except ParameterError as exc:
             raise ParameterError(f"labels line {line}: {exc}") from None
         sig.append(w)
@@ -138,7 +138,7 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
         for k, v in codes.items():
             lab[k].append(np.full(w.shape[0], v, dtype=np.int8))
         lab["instance_id"].append(np.full(w.shape[0], i, dtype=np.int64))
-        speeds.append(rpm if rpm else np.nan)
+        speeds.append(np.nan if rpm is None else rpm)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
     try:
         with h5py.File(tmp, "w", libver=LIBVER) as f:
@@ -165,8 +165,9 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
     return {"recordings": len(rows), "windows": int(sum(s.shape[0] for s in sig))}
 
 
-def _windows(path, sample_rate, window, hop, names, variable, rpm) -> np.ndarray:
-    """One recording's windows (windows, channels, window) in float32, checked."""
+def _windows(path, sample_rate, window, hop, names, variable, rpm):
+    """One recording's windows (windows, channels, window) in float32, checked, and its speed
+    (rpm: the row's, else the encoder's, else None)."""
     x, file_rate = read_recording(path, variable)
     if file_rate is not None and abs(file_rate - sample_rate) > 1e-9 * sample_rate:
         raise ParameterError(f"{path} is sampled at {file_rate:g} Hz, not --sample-rate "
@@ -175,15 +176,18 @@ def _windows(path, sample_rate, window, hop, names, variable, rpm) -> np.ndarray
         raise ParameterError(f"{path} has {x.shape[0]} channel(s), --channels names "
                              f"{len(names)} ({','.join(names)})")
     w = cut_windows(x, window, hop)
-    check_live_channels(w, f"input {path}")
-    if "pinion_angle" in names:
-        check_shaft_angle(x, names.index("pinion_angle"), sample_rate, rpm, where=f"input {path}")
+    check_live_channels(w, f"input {path}", hop)
+    speed = rpm
+    if "pinion_angle" in names:  # the encoder's own speed where the row gives none
+        speed = check_shaft_angle(x, names.index("pinion_angle"), sample_rate, rpm,
+                                  where=f"input {path}")
+        speed = rpm if rpm is not None else speed
     with np.errstate(over="ignore"):
         w = w.astype(np.float32)
     if not np.all(np.isfinite(w)):
         raise ParameterError(f"input {path}: values up to {np.abs(x).max():.3g} exceed float32 "
                              f"(largest {np.finfo(np.float32).max:.3g}; check the units)")
-    return w
+    return w, speed
 
 
 def main(argv=None) -> int:

@@ -10,7 +10,8 @@ import numpy as np
 from gearsim import ParameterError
 from gearsim._validation import check_integer
 
-__all__ = ["read_recording", "cut_windows", "check_live_channels", "check_shaft_angle", "FORMATS"]
+__all__ = ["read_recording", "cut_windows", "check_live_channels", "check_shaft_angle",
+           "FORMATS"]
 
 FORMATS = (".csv", ".npy", ".wav", ".mat")
 
@@ -126,17 +127,18 @@ def cut_windows(x: np.ndarray, window: int, hop: int | None = None) -> np.ndarra
     return np.stack([x[:, s:s + window] for s in starts])
 
 
-def check_live_channels(windows: np.ndarray, where) -> None:
-    """Refuse windows (windows, channels, n) with a channel that is constant over a whole
-    window: a dead or disconnected sensor, nothing to classify. ``where`` names the input in
-    the message."""
+def check_live_channels(windows: np.ndarray, where, hop: int | None = None) -> None:
+    """Refuse windows (windows, channels, n) cut with ``hop`` (samples; default n, as
+    :func:`cut_windows`) with a channel that is constant over a whole window: a dead or
+    disconnected sensor, nothing to classify. ``where`` names the input in the message."""
     flat = np.argwhere(np.ptp(windows, axis=2) == 0.0)
     if flat.size:
         window, channel = (int(v) for v in flat[0])
         n = windows.shape[2]
+        first = window * (n if hop is None else hop)
         raise ParameterError(f"{where}: channel {channel} is constant over window {window} "
-                             f"(samples {window * n} to {(window + 1) * n}; a dead or "
-                             "disconnected sensor?)")
+                             f"(samples {first} to {first + n}; a dead or disconnected "
+                             "sensor?)")
 
 
 #: how far the speed an encoder channel implies may lie from a stated rpm (a fraction)

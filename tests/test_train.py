@@ -1384,6 +1384,13 @@ def test_ingest_names_the_line_of_a_recording_it_refuses_and_writes_nothing(data
         with pytest.raises(ParameterError, match=words):
             ingest(tmp_path / "o.h5", tmp_path / "l.csv", 20000.0, window=1024)
         assert not (tmp_path / "o.h5").exists()
+    x = np.tile(rec, 3)  # flat from sample 5000 to 6200: window 20 of a hop of 256 holds
+    # samples 5120 to 6144
+    x[5000:6200] = 0.0
+    np.save(tmp_path / "gap.npy", x)
+    (tmp_path / "l.csv").write_text("file,fault_type,severity,location\ngap.npy,healthy,0,none\n")
+    with pytest.raises(ParameterError, match="constant over window 20 \\(samples 5120 to 6144"):
+        ingest(tmp_path / "o.h5", tmp_path / "l.csv", 20000.0, window=1024, hop=256)
     with pytest.raises(ParameterError, match="--channels must name each channel once, from "
                                              "housing_acceleration, dte"):
         ingest(tmp_path / "o.h5", tmp_path / "l.csv", 20000.0, window=1024,
@@ -1448,7 +1455,14 @@ def test_an_encoder_recording_is_checked_against_the_checkpoints_channels(encode
     ingest(tmp_path / "a.h5", labels, 20000.0, window=2048,
            channels="housing_acceleration,pinion_angle")
     assert evaluate(ck_path, tmp_path / "a.h5", "test")["fault_type"]["confusion"]
+    labels.write_text("file,fault_type,severity,location\nok.npy,healthy,0,none\n")
+    ingest(tmp_path / "e.h5", labels, 20000.0, window=2048,
+           channels="housing_acceleration,pinion_angle")  # no rpm: the encoder's speed
+    with h5py.File(tmp_path / "e.h5") as f:
+        assert f["instances/speed_rpm"][0] == pytest.approx(1200.0, rel=1e-3)
     ingest(tmp_path / "b.h5", labels, 20000.0, window=2048, channels="housing_acceleration,dte")
+    with h5py.File(tmp_path / "b.h5") as f:  # no rpm, no encoder: not recorded
+        assert np.isnan(f["instances/speed_rpm"][0])
     with pytest.raises(DatasetError, match="channels housing_acceleration, dte, the checkpoint"):
         evaluate(ck_path, tmp_path / "b.h5", "test")
     labels.write_text("file,fault_type,severity,location,rpm\nok.npy,healthy,0,none,800\n")

@@ -632,7 +632,8 @@ def _resolve_teeth(cfg, path) -> None:
 
 def _speed_range(path, windows=None) -> list:
     """The lowest and highest instance speed (rpm) of a dataset, or of the instances of
-    ``windows`` (window indices).
+    ``windows`` (window indices); [0, inf] where none is recorded (a recording ingested
+    without rpm or encoder has NaN).
 
     The front end's sizes (``auto`` revolutions, the check that every window can average them)
     take the range of the whole file: a window's speed is an input that its own encoder
@@ -644,11 +645,11 @@ def _speed_range(path, windows=None) -> list:
         if "instances/speed_rpm" not in f:
             return [0.0, float("inf")]
         sp = f["instances/speed_rpm"][()]
-        if windows is not None:
-            ids = np.unique(f["labels/instance_id"][()][np.asarray(windows)])
-            table = f["instances/instance_id"][()]
-            order = np.argsort(table, kind="stable")
-            sp = sp[order[np.searchsorted(table[order], ids)]]
+    if windows is not None:
+        sp = instance_column(path, windows, "speed_rpm")
+    sp = sp[np.isfinite(sp)]
+    if not sp.size:
+        return [0.0, float("inf")]
     return [float(sp.min()), float(sp.max())]
 
 
