@@ -7,7 +7,12 @@ SHIFTED_INSTANCES ?= 300
 # the synchronous-average classifier (model=tsa_cnn, the best measured; docs/training.md): its
 # level-1 losses are the noise's, and twice the revolutions halve the noise power of the
 # averages (4500 such records beat 6000 of 2 s in the same time: docs/training.md)
-RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=65536 windows_per_instance=1 record_duration=3.5
+# (longer ones lower the noise further at a cost in time: `make demo RECORD_SECONDS=7.0
+# WINDOW_SAMPLES=131072` takes about 1.7 times the generation and 2.3 times the cache, and
+# gains 3 to 6 points of fault type; docs/training.md, "7 s records")
+RECORD_SECONDS ?= 3.5
+WINDOW_SAMPLES ?= 65536
+RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=$(WINDOW_SAMPLES) windows_per_instance=1 record_duration=$(RECORD_SECONDS)
 # trained on its cached averages (train/cache.py), with noise at an SNR drawn from 0-30 dB for
 # the noisier rig_shifted domain; 45 epochs on a cosine schedule (the first stride of 2 costs
 # about 1.6x an epoch of the stride of 4 and learns faster: docs/training.md, "A finer first
