@@ -179,9 +179,9 @@ def _windows(path, sample_rate, window, hop, names, variable, rpm):
     check_live_channels(w, f"input {path}", hop)
     speed = rpm
     if "pinion_angle" in names:  # the encoder's own speed where the row gives none
-        speed = check_shaft_angle(x, names.index("pinion_angle"), sample_rate, rpm,
-                                  where=f"input {path}")
-        speed = rpm if rpm is not None else speed
+        encoder = check_shaft_angle(x, names.index("pinion_angle"), sample_rate, rpm,
+                                    where=f"input {path}")
+        speed = encoder if rpm is None else rpm
     with np.errstate(over="ignore"):
         w = w.astype(np.float32)
     if not np.all(np.isfinite(w)):
