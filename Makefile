@@ -9,7 +9,7 @@ SHIFTED_INSTANCES ?= 300
 # averages (4500 such records beat 6000 of 2 s in the same time: docs/training.md)
 # (longer ones lower the noise further at a cost in time: `make demo RECORD_SECONDS=7.0
 # WINDOW_SAMPLES=131072` takes about 1.7 times the generation and 2.3 times the cache, and
-# gains 3 to 6 points of fault type; docs/training.md, "7 s records")
+# gains 2 to 6 points of fault type; docs/training.md, "7 s records")
 RECORD_SECONDS ?= 3.5
 WINDOW_SAMPLES ?= 65536
 RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=$(WINDOW_SAMPLES) windows_per_instance=1 record_duration=$(RECORD_SECONDS)
