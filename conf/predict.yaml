@@ -3,7 +3,7 @@ checkpoint: ???
 input: ???
 sample_rate: ???
 rpm: null
-variable: null          # MATLAB variable name (default: the largest numeric array)
+variable: null          # MATLAB variable name (needed when the file holds several arrays)
 out: null               # a CSV file for every window's predictions and probabilities
 eval_turns: null        # tsa_cnn: logits averaged over this many turns (null: the checkpoint's)
 defaults:
