@@ -29,7 +29,7 @@ from gearsim import ParameterError
 from gearsim._validation import check_integer, check_output_file, check_positive
 
 from .config import FAULT_TYPES, LOCATIONS, SPLITS
-from .recordings import check_live_channels, check_shaft_angle, cut_windows, read_recording
+from .recordings import recording_windows
 from .schema import (CHANNEL_UNITS, CLASS_NAMES, FORMAT_NAME, LIBVER, SCHEMA_VERSION,
                      create_dataset, write_attributes_digest)
 
@@ -166,28 +166,17 @@ def ingest(out, labels, sample_rate: float, window: int = 4096, hop: int | None 
 
 
 def _windows(path, sample_rate, window, hop, names, variable, rpm):
-    """One recording's windows (windows, channels, window) in float32, checked, and its speed
-    (rpm: the row's, else the encoder's, else None)."""
-    x, file_rate = read_recording(path, variable)
-    if file_rate is not None and abs(file_rate - sample_rate) > 1e-9 * sample_rate:
-        raise ParameterError(f"{path} is sampled at {file_rate:g} Hz, not --sample-rate "
-                             f"{sample_rate:g}")
-    if x.shape[0] != len(names):
-        raise ParameterError(f"{path} has {x.shape[0]} channel(s), --channels names "
-                             f"{len(names)} ({','.join(names)})")
-    w = cut_windows(x, window, hop)
-    check_live_channels(w, f"input {path}", hop)
-    speed = rpm
-    if "pinion_angle" in names:  # the encoder's own speed where the row gives none
-        encoder = check_shaft_angle(x, names.index("pinion_angle"), sample_rate, rpm,
-                                    where=f"input {path}")
-        speed = encoder if rpm is None else rpm
+    """One recording's windows (windows, channels, window) in float32, checked
+    (:func:`datagen.recordings.recording_windows`), and its speed (rpm: the row's, else the
+    encoder's, else None)."""
+    w, speed = recording_windows(path, sample_rate, window, names, hop, variable, rpm,
+                                 expected_by="--channels names")
     with np.errstate(over="ignore"):
-        w = w.astype(np.float32)
-    if not np.all(np.isfinite(w)):
-        raise ParameterError(f"input {path}: values up to {np.abs(x).max():.3g} exceed float32 "
+        w32 = w.astype(np.float32)
+    if not np.all(np.isfinite(w32)):
+        raise ParameterError(f"input {path}: values up to {np.abs(w).max():.3g} exceed float32 "
                              f"(largest {np.finfo(np.float32).max:.3g}; check the units)")
-    return w, speed
+    return w32, speed
 
 
 def main(argv=None) -> int:

@@ -10,8 +10,8 @@ import numpy as np
 from gearsim import ParameterError
 from gearsim._validation import check_integer
 
-__all__ = ["read_recording", "cut_windows", "check_live_channels", "check_shaft_angle",
-           "FORMATS"]
+__all__ = ["read_recording", "recording_windows", "cut_windows", "check_live_channels",
+           "check_shaft_angle", "FORMATS"]
 
 FORMATS = (".csv", ".npy", ".wav", ".mat")
 
@@ -174,3 +174,34 @@ def check_shaft_angle(x: np.ndarray, channel: int, sample_rate: float, rpm=None,
         raise ParameterError(f"{where}: rpm={rpm:g} disagrees with the {speed:.1f} rpm that "
                              f"the encoder angle in channel {channel} gives")
     return speed
+
+
+def recording_windows(path, sample_rate: float, window: int, channel_names, hop=None,
+                      variable=None, rpm=None, expected_by="expected"):
+    """A recording read, checked and cut: ``(windows (windows, channels, window) float64,
+    speed in rpm or None)``, for ``python -m train.predict`` and ``python -m datagen.ingest``.
+
+    ``sample_rate`` (Hz) must agree with a WAV file's own; the recording must hold the
+    channels ``channel_names`` names (a list; for a checkpoint without names, a number of
+    channels), none constant over a window, and a ``pinion_angle`` channel among them must be
+    an encoder's angle (:func:`check_shaft_angle`, against ``rpm`` if given). The speed is
+    ``rpm``, else the encoder's, else None. ``expected_by`` says in the channel-count message
+    who expects them ("the checkpoint expects", "--channels names").
+    """
+    x, file_rate = read_recording(path, variable)
+    if file_rate is not None and abs(file_rate - sample_rate) > 1e-9 * sample_rate:
+        raise ParameterError(f"input {path} is sampled at {file_rate:g} Hz, not the "
+                             f"sample rate given, {sample_rate:g} Hz")
+    names = None if isinstance(channel_names, int) else list(channel_names)
+    n = channel_names if names is None else len(names)
+    if x.shape[0] != n:
+        raise ParameterError(f"input {path} has {x.shape[0]} channel(s), {expected_by} {n}"
+                             + (f" ({', '.join(names)}, in this order)" if names else ""))
+    w = cut_windows(x, window, hop)
+    check_live_channels(w, f"input {path}", hop)
+    speed = rpm
+    if names and "pinion_angle" in names:  # the encoder's own speed where none is given
+        encoder = check_shaft_angle(x, names.index("pinion_angle"), sample_rate, rpm,
+                                    where=f"input {path}")
+        speed = encoder if rpm is None else rpm
+    return w, speed

@@ -1375,7 +1375,8 @@ def test_ingest_names_the_line_of_a_recording_it_refuses_and_writes_nothing(data
         "huge.npy": (rec * 1e38, r"labels line 3: input .*huge.npy: values up to .* exceed "
                                  r"float32"),
         "two.npy": (np.stack([rec, rec]), r"labels line 3: .*two.npy has 2 channel\(s\), "
-                                          r"--channels names 1 \(housing_acceleration\)"),
+                                          r"--channels names 1 \(housing_acceleration, in this "
+                                          r"order\)"),
     }
     for name, (x, words) in cases.items():
         np.save(tmp_path / name, x)

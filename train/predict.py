@@ -18,8 +18,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
-from datagen.recordings import (check_live_channels, check_shaft_angle, cut_windows,
-                                 read_recording)
+from datagen.recordings import recording_windows
 from gearsim import ParameterError
 from gearsim._validation import check_output_file, check_positive
 from gearsim.cli import exit_on_parameter_error
@@ -41,25 +40,14 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
     rpm = None if rpm is None else check_positive("rpm", rpm)
     model, ck = load_checkpoint(checkpoint)
     set_eval_turns([model], eval_turns, [checkpoint])
-    x, file_rate = read_recording(path, variable)
-    if file_rate is not None and abs(file_rate - sample_rate) > 1e-9 * sample_rate:
-        raise ParameterError(f"sample_rate={sample_rate:g} Hz disagrees with the file's "
-                             f"{file_rate:g} Hz")
     if abs(sample_rate - ck["sample_rate"]) > 1e-9 * ck["sample_rate"]:
         raise ParameterError(f"sample_rate must be {ck['sample_rate']:g} Hz (the training data's);"
                              f" got {sample_rate:g} Hz: resample the recording first")
-    names = ck.get("channel_names")  # checkpoints before 2026-12-22 do not record them
-    if x.shape[0] != ck["in_channels"]:
-        raise ParameterError(f"input has {x.shape[0]} channel(s), the checkpoint expects "
-                             f"{ck['in_channels']}" + (f" ({', '.join(names)}, in this order)"
-                                                       if names else ""))
-    w = cut_windows(x, ck["window_samples"])
-    check_live_channels(w, f"input {path}")
+    # checkpoints before 2026-12-22 do not record their channels' names, only their number
+    w, rpm = recording_windows(path, sample_rate, ck["window_samples"],
+                               ck.get("channel_names") or int(ck["in_channels"]),
+                               variable=variable, rpm=rpm, expected_by="the checkpoint expects")
     warning = None
-    if names and "pinion_angle" in names:  # the encoder: where it is, in rad, and its speed
-        speed = check_shaft_angle(x, names.index("pinion_angle"), sample_rate, rpm,
-                                  where=f"input {path}")
-        rpm = speed if rpm is None else rpm
     lo, hi = ck["speed_range_rpm"]
     if rpm is not None and not lo <= rpm <= hi:
         warning = f"rpm {rpm:g} lies outside the training speed range [{lo:g}, {hi:g}]"
@@ -68,7 +56,7 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
     with np.errstate(over="ignore"):
         z = ((w - mean) / std).astype(np.float32)
     if not np.all(np.isfinite(z)):
-        raise ParameterError(f"input {path}: values up to {np.abs(x).max():.3g} overflow the "
+        raise ParameterError(f"input {path}: values up to {np.abs(w).max():.3g} overflow the "
                              "model's float32 input after normalisation (check the units)")
     with torch.no_grad():
         out = model.eval()(torch.from_numpy(z))
