@@ -262,9 +262,16 @@ def validate(cfg) -> None:
         prev = None
         for i, r in enumerate(levels):
             lo, hi = _range(f"scenario.{name}[{i}]", r, low=0.0)
+            if not lo > 0:  # a null size is no fault: labelled faulty, simulated healthy
+                raise ParameterError(f"scenario.{name}[{i}]: min must be > 0 (a fault of size "
+                                     f"0 is no fault), got {lo:g}")
             if prev is not None and lo < prev:
                 raise ParameterError(f"scenario.{name}[{i}] overlaps level {i}: severity ranges "
                                      "must increase and be disjoint")
+            if prev is not None and not hi > prev:  # [a, a] twice: two levels, one fault
+                raise ParameterError(f"scenario.{name}[{i}] is level {i}'s size again "
+                                     f"(max {hi:g} <= {prev:g}): each level must reach sizes "
+                                     "above the one below")
             prev = hi
     _range("scenario.spall_width_fraction[2]", sc.spall_width_fraction[2], high=1.0)
     _range("scenario.crack_angle_deg", sc.crack_angle_deg, 0.0, 80.0)

@@ -309,10 +309,26 @@ def map_shards_processes(cfg, todo, parts: Path, done) -> None:
     method = _start_method()
     if method == "fork":
         warm_up(cfg)  # no HDF5 file is open in the main process here
-    ctx = mp.get_context(method)
-    with ctx.Pool(processes=cfg.workers) as pool:
-        for s in pool.imap_unordered(_worker, [(cfg_yaml, s, str(parts)) for s in todo]):
-            done(s)
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+    # not multiprocessing.Pool: a worker killed there (out of memory, a signal) loses its task
+    # and the run waits for it for ever; here the pool breaks and the run says so
+    with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context(method)) as pool:
+        futures = [pool.submit(_worker, (cfg_yaml, s, str(parts))) for s in todo]
+        try:
+            for future in as_completed(futures):
+                done(future.result())
+        except BrokenProcessPool:
+            for future in futures:
+                future.cancel()
+            raise ParameterError(
+                f"a worker process died (killed by a signal or for memory, workers="
+                f"{cfg.workers}); the shards written so far are kept under {parts}: run the "
+                "same command again to resume, with fewer workers if memory ran out") from None
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
 
 
 # ---------------------------------------------------------------------- assembly
@@ -419,7 +435,8 @@ def run(cfg) -> dict:
         if not cfg.overwrite:
             raise ParameterError(f"{out} exists with a different config (hash {existing}, now "
                                  f"{h}); pass overwrite=true to replace it")
-        out.unlink()
+        # kept until the new file replaces it (atomically, at the end): a run that fails or
+        # is interrupted leaves the old dataset as it was
     if parts.exists():
         marker = parts / "config_hash"
         old = marker.read_text().strip() if marker.exists() else None

@@ -19,6 +19,7 @@ uncompressed table can pass unseen.
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -189,6 +190,32 @@ def _check_digest(f, path, h5py) -> None:
                            "datagen.schema.write_attributes_digest signs the edit)")
 
 
+def _check_instances_agree(f, path, n: int) -> None:
+    """Every window's instance is a row of /instances, and the windows of one instance carry
+    one split and one fault type, severity and location (datagen draws them per instance)."""
+    ids = f["labels/instance_id"][()]
+    known = f["instances/instance_id"][()]
+    if not n:
+        return
+    missing = ~np.isin(ids, known)
+    if missing.any():
+        raise DatasetError(f"{path}: /labels/instance_id holds {int(missing.sum())} window(s) "
+                           f"of instances not in /instances/instance_id (e.g. "
+                           f"{int(ids[missing][0])})")
+    order = np.argsort(ids, kind="stable")
+    first = np.r_[True, ids[order][1:] != ids[order][:-1]]  # each instance's first window
+    group = np.cumsum(first) - 1
+    for name in ("split", "fault_type", "severity", "location"):
+        codes = f[f"labels/{name}"][()][order]
+        lead = codes[first][group]  # each window's instance's first code
+        bad = codes != lead
+        if bad.any():
+            raise DatasetError(f"{path}: instance {int(ids[order][bad][0])} has windows of "
+                               f"several /labels/{name} codes ({int(lead[bad][0])} and "
+                               f"{int(codes[bad][0])}); the windows of one instance share "
+                               "their labels and split")
+
+
 def _check_open(f, path, h5py) -> dict:
     """The checks of :func:`check_dataset` on the open file."""
     _check_digest(f, path, h5py)  # first: a damaged /format is damage, not a foreign file
@@ -240,6 +267,14 @@ def _check_open(f, path, h5py) -> dict:
                                f"({n_instances}), got "
                                + (str(table.shape) if isinstance(table, h5py.Dataset)
                                   else "a group"))
+    _check_instances_agree(f, path, n)
+    if sig.chunks is not None and n:  # a window never written reads back as zeros
+        per = [math.ceil(a / c) for a, c in zip(sig.shape, sig.chunks)]
+        expected, stored = math.prod(per), sig.id.get_num_chunks()
+        if stored < expected:
+            raise DatasetError(f"{path}: /signals has {stored} of its {expected} chunks: "
+                               "windows that were never written (an interrupted or damaged "
+                               "file)")
     for name, classes in CLASS_NAMES.items():  # codes inside the schema's classes
         d = f[f"labels/{name}"]
         stored = d.attrs.get("class_names")
@@ -259,6 +294,9 @@ def _check_open(f, path, h5py) -> dict:
                            f"{f.attrs.get('sample_rate')!r}") from None
     if not (np.isfinite(rate) and rate > 0):
         raise DatasetError(f"{path}: /sample_rate must be > 0 Hz, got {rate!r}")
+    digest = f.attrs.get("config_hash")  # generated files: what the data was drawn from
     return {"windows": n, "channels": names, "samples": sig.shape[2],
             "sample_rate": rate,
-            "instances": int(n_instances)}
+            "instances": int(n_instances),
+            "config_hash": None if digest is None else
+            (digest.decode() if isinstance(digest, bytes) else str(digest))}

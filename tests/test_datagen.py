@@ -218,6 +218,13 @@ def test_interrupted_run_resumes_to_the_same_data(tmp_path, sig):
     ("window_samples=2000 record_duration=0.1", "would be copies of one another"),
     ("scenario.crack_depth=[[0.3e-3,0.8e-3],[0.8e-3,1.5e-3],[3.5e-3,6e-3]]",
      "scenario.crack_depth (level 3, largest, on the pinion): crack depth must be <"),
+    # a level of size 0 labels healthy pairs faulty; one size for two levels, two labels
+    ("scenario.crack_depth=[[0.0,0.0],[0.8e-3,1.5e-3],[1.5e-3,2.5e-3]]",
+     "scenario.crack_depth[0]: min must be > 0"),
+    ("scenario.spall_width_fraction=[[0.0,0.2],[0.2,0.35],[0.35,0.5]]",
+     "scenario.spall_width_fraction[0]: min must be > 0"),
+    ("scenario.spall_depth=[[1e-4,1e-4],[1e-4,1e-4],[1e-4,1e-4]]",
+     "scenario.spall_depth[1] is level 1's size again"),
 ])
 def test_invalid_config_is_a_clear_error_and_writes_nothing(tmp_path, override, words):
     with pytest.raises(ParameterError, match=re.escape(words)):
@@ -255,6 +262,53 @@ def test_config_typo_names_the_key(tmp_path):
         make_cfg(tmp_path, "n_instances=many")
 
 
+def test_a_failed_overwrite_leaves_the_old_dataset(tmp_path, monkeypatch):
+    import datagen.generate as gen
+    run(make_cfg(tmp_path))
+    before = read(tmp_path / "d.h5")
+    real = gen.generate_shard
+
+    def fails_at_the_second(cfg, shard, parts):
+        if shard == 1:
+            raise KeyboardInterrupt
+        return real(cfg, shard, parts)
+    monkeypatch.setattr(gen, "generate_shard", fails_at_the_second)
+    with pytest.raises(SystemExit):
+        run(make_cfg(tmp_path, "seed=3", "overwrite=true", "workers=1"))
+    after = read(tmp_path / "d.h5")  # still there, still the seed-0 data
+    assert all(np.array_equal(before[k], after[k]) for k in before)
+    monkeypatch.setattr(gen, "generate_shard", real)
+    run(make_cfg(tmp_path, "seed=3", "overwrite=true", "workers=1"))  # resumes, then replaces
+    assert not np.array_equal(read(tmp_path / "d.h5")["signals"], before["signals"])
+
+
+def _killed_at_the_second_shard(args):
+    """A pool worker that dies (as if killed for memory) on shard 1 (picklable: module level)."""
+    if args[1] == 1:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return _REAL_WORKER(args)
+
+
+from datagen.generate import _worker as _REAL_WORKER  # noqa: E402 - beside its one user
+
+
+def test_a_killed_worker_is_an_error_not_a_hang(tmp_path, monkeypatch):
+    import datagen.generate as gen
+    if gen._start_method() != "fork":
+        pytest.skip("the patched worker reaches the pool's processes only when they fork")
+    real = gen._worker
+    monkeypatch.setattr(gen, "_worker", _killed_at_the_second_shard)
+    t0 = time.perf_counter()
+    with pytest.raises(ParameterError, match="a worker process died.*run the same command "
+                                             "again to resume"):
+        run(make_cfg(tmp_path, "workers=2", "n_instances=8"))
+    assert time.perf_counter() - t0 < 120
+    assert not (tmp_path / "d.h5").exists()
+    monkeypatch.setattr(gen, "_worker", real)
+    run(make_cfg(tmp_path, "workers=2", "n_instances=8"))  # the same command again: done
+    assert check_dataset(tmp_path / "d.h5")["windows"] == 16
+
+
 def test_full_disk_leaves_no_final_file(tmp_path, monkeypatch):
     import datagen.generate as gen
 
@@ -289,6 +343,40 @@ def _flip_bit(src, dst, offset):
 
 def _chunk_start(dataset, index=0):
     return dataset.id.get_chunk_info(index).byte_offset
+
+
+def test_labels_that_contradict_their_instances_are_refused(tmp_path):
+    import shutil
+    from datagen.schema import LIBVER
+    run(make_cfg(tmp_path))  # 6 instances x 2 windows
+    for name, edit, words in (
+            ("ghost.h5", lambda f: f["labels/instance_id"].__setitem__(0, 99),
+             r"window\(s\) of instances not in /instances/instance_id \(e.g. 99\)"),
+            ("split.h5", lambda f: f["labels/split"].__setitem__(
+                1, (f["labels/split"][0] + 1) % 3), "several /labels/split codes"),
+            ("type.h5", lambda f: f["labels/fault_type"].__setitem__(
+                1, (f["labels/fault_type"][0] + 1) % 4), "several /labels/fault_type codes")):
+        shutil.copy(tmp_path / "d.h5", tmp_path / name)
+        with h5py.File(tmp_path / name, "r+", libver=LIBVER) as f:
+            edit(f)
+        with pytest.raises(DatasetError, match=words):
+            check_dataset(tmp_path / name)
+    # a window never written (its chunk absent) would read back as zeros
+    with h5py.File(tmp_path / "d.h5", "r") as src, h5py.File(tmp_path / "hole.h5", "w",
+                                                               libver=LIBVER) as dst:
+        for key, value in src.attrs.items():
+            dst.attrs[key] = value
+        for name in ("labels", "instances"):
+            src.copy(src[name], dst, name=name)
+        if "attributes_sha256" in src:
+            src.copy(src["attributes_sha256"], dst, name="attributes_sha256")
+        sig = src["signals"]
+        out = dst.create_dataset("signals", shape=sig.shape, dtype=sig.dtype, chunks=sig.chunks)
+        for i in range(sig.shape[0]):
+            if i != 5:
+                out[i] = sig[i]
+    with pytest.raises(DatasetError, match="/signals has 11 of its 12 chunks"):
+        check_dataset(tmp_path / "hole.h5")
 
 
 def test_a_flipped_bit_is_an_error_never_a_wrong_value(tmp_path):
