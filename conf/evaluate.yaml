@@ -1,9 +1,9 @@
-# python -m train.evaluate checkpoint=PATH data.path=FILE [data.split=test|val|train|all]
+# python -m train.evaluate checkpoint=PATH data.path=FILE [data.split=auto|test|val|train|all]
 # checkpoint=[PATH1,PATH2]: the ensemble of the checkpoints (mean class probabilities)
 checkpoint: ???
 data:
   path: ???
-  split: all
+  split: auto   # the test split of the checkpoint's own training data, all of any other
 out_dir: null
 eval_turns: null   # tsa_cnn: logits averaged over this many equal turns of the averages
                    # (null: the checkpoint's own model.eval_turns)

@@ -1257,7 +1257,13 @@ def test_ingest_terminated_leaves_nothing(tmp_path):
     if proc.poll() is not None:
         pytest.skip("the ingest finished before it could be interrupted")
     proc.send_signal(signal.SIGTERM)
-    assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+    rc = proc.wait(timeout=60)
+    if rc == 0:  # it finished between the poll and the signal: then whole, and nothing else
+        from datagen.schema import check_dataset
+        assert check_dataset(tmp_path / "o.h5")["windows"] == 5859
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["big.npy", "labels.csv", "o.h5"]
+        return
+    assert rc == 128 + signal.SIGTERM
     assert sorted(p.name for p in tmp_path.iterdir()) == ["big.npy", "labels.csv"]
 
 
@@ -1503,3 +1509,129 @@ def test_predict_and_evaluate_write_nothing_they_are_not_asked_for(trained, data
                               text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
         assert proc.returncode == (2 if "sample_rate=10000" in args else 0), proc.stderr
         assert list(work.iterdir()) == []
+
+
+@pytest.fixture(scope="module")
+def other_dataset(tmp_path_factory):
+    """The tiny training set's config with another seed: other instances."""
+    from _datasets import TINY_TRAINING, compose_datagen
+    from datagen.generate import run as generate
+    path = tmp_path_factory.mktemp("other") / "other.h5"
+    generate(compose_datagen(path, *TINY_TRAINING, "seed=7"))
+    return path
+
+
+def _weights(path):
+    return torch.load(path, weights_only=True)["model_state"]
+
+
+def test_a_resumed_run_is_the_uninterrupted_run(dataset, tmp_path):
+    # dropout draws from torch's generator: seeded per epoch from (seed, epoch, rank), so that
+    # epochs 1 and 2 after a resume draw what they drew in one go
+    straight = run(train_cfg(dataset, tmp_path / "a", "trainer.max_epochs=3",
+                             "trainer.patience=3"))
+    run(train_cfg(dataset, tmp_path / "b", "trainer.max_epochs=1", "trainer.patience=3"))
+    resumed = run(train_cfg(dataset, tmp_path / "b", "trainer.max_epochs=3",
+                            "trainer.patience=3"))
+    assert [h["loss"] for h in resumed["history"]] == [h["loss"] for h in straight["history"]]
+    a, b = _weights(tmp_path / "a" / "last.pt"), _weights(tmp_path / "b" / "last.pt")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_a_resume_on_other_data_is_refused(dataset, other_dataset, tmp_path):
+    other = other_dataset
+    run(train_cfg(dataset, tmp_path / "r", "trainer.max_epochs=1"))
+    with pytest.raises(ParameterError, match=r"another training data \(data.path"):
+        run(train_cfg(other, tmp_path / "r", "trainer.max_epochs=2"))
+    # the same data under another name resumes
+    import shutil
+    shutil.copy(dataset, tmp_path / "copy.h5")
+    m = run(train_cfg(tmp_path / "copy.h5", tmp_path / "r", "trainer.max_epochs=2"))
+    assert [h["epoch"] for h in m["history"]] == [0, 1]
+
+
+def test_an_early_stopped_run_launched_again_trains_no_more(dataset, tmp_path):
+    over = ("trainer.max_epochs=8", "trainer.patience=1", "optim.lr=0.05")
+    first = run(train_cfg(dataset, tmp_path / "e", *over))
+    assert len(first["history"]) < 8  # it stopped early (else this tests nothing)
+    best = _weights(tmp_path / "e" / "best.pt")
+    again = run(train_cfg(dataset, tmp_path / "e", *over))
+    assert again["history"] == first["history"] and again["best_epoch"] == first["best_epoch"]
+    assert again["test"]["fault_type"] == first["test"]["fault_type"]
+    now = _weights(tmp_path / "e" / "best.pt")
+    assert all(torch.equal(best[k], now[k]) for k in best)
+    # a larger patience goes on from where it stopped
+    more = run(train_cfg(dataset, tmp_path / "e", "trainer.max_epochs=8", "trainer.patience=8",
+                         "optim.lr=0.05"))
+    assert len(more["history"]) == 8
+
+
+def test_a_resume_takes_the_learning_rate_of_the_config(dataset, tmp_path):
+    run(train_cfg(dataset, tmp_path / "l", "optim.lr=0.01", "trainer.max_epochs=1"))
+    m = run(train_cfg(dataset, tmp_path / "l", "optim.lr=0.001", "optim.weight_decay=0.01",
+                      "trainer.max_epochs=2"))
+    assert [h["lr"] for h in m["history"]] == [0.01, 0.001]
+    group = torch.load(tmp_path / "l" / "last.pt", weights_only=True)["optimizer_state"][
+        "param_groups"][0]
+    assert group["lr"] == 0.001 and group["weight_decay"] == 0.01
+
+
+def test_extra_evaluation_sets_need_names_of_their_own(dataset, other_dataset, tmp_path):
+    import shutil
+    (tmp_path / "x").mkdir()
+    (tmp_path / "y").mkdir()
+    for name in ("x/test.h5", "x/s.h5", "y/s.h5"):
+        shutil.copy(other_dataset, tmp_path / name)
+    from _datasets import TINY_TRAINING, compose_datagen
+    from datagen.generate import run as generate
+    # the training file's seed under another config: the same instances' faults and speeds
+    generate(compose_datagen(tmp_path / "kin.h5", *TINY_TRAINING, "windows_per_instance=1"))
+    for extra, message in (
+            (f"[{tmp_path / 'x' / 'test.h5'}]", "reported as 'test', the name of the training "
+                                                "file's test split"),
+            (f"[{tmp_path / 'x' / 's.h5'},{tmp_path / 'y' / 's.h5'}]",
+             "reported as 's', the name of .*x/s.h5"),
+            (f"[{dataset}]", "is the training file data.path"),
+            (f"[{tmp_path / 'missing.h5'}]", "missing.h5"),
+            (f"[{tmp_path / 'kin.h5'}]", "generated with seed 0, like the training file")):
+        with pytest.raises(ParameterError, match="data.extra_eval: .*" + message):
+            run(train_cfg(dataset, tmp_path / "o", f"data.extra_eval={extra}"))
+        assert not (tmp_path / "o").exists()  # refused before anything was written
+    m = run(train_cfg(dataset, tmp_path / "o", "trainer.max_epochs=1",
+                      f"data.extra_eval=[{tmp_path / 'x' / 's.h5'}]"))
+    assert sum(map(sum, m["test"]["fault_type"]["confusion"])) == 8  # the test split's own
+    assert sum(map(sum, m["s"]["fault_type"]["confusion"])) == 32  # the copy, whole
+
+
+def test_evaluate_scores_the_held_out_windows_of_the_training_data_by_default(
+        dataset, other_dataset, tmp_path):
+    import shutil
+    from train.engine import evaluation_split
+    run(train_cfg(dataset, tmp_path / "a", "trainer.max_epochs=1"))
+    ck = tmp_path / "a" / "best.pt"
+    assert evaluation_split(ck, dataset) == "test"
+    shutil.copy(dataset, tmp_path / "copy.h5")  # the same config_hash: the training data
+    assert evaluation_split(ck, tmp_path / "copy.h5") == "test"
+    from _datasets import TINY_TRAINING, compose_datagen
+    from datagen.generate import run as generate
+    generate(compose_datagen(tmp_path / "kin.h5", *TINY_TRAINING, "windows_per_instance=1"))
+    with pytest.warns(UserWarning, match="generated with seed 0, like the training data"):
+        assert evaluation_split(ck, tmp_path / "kin.h5") == "all"
+    auto = evaluate(ck, dataset, "auto")
+    assert auto["fault_type"]["confusion"] == evaluate(ck, dataset, "test")["fault_type"][
+        "confusion"]
+    with pytest.warns(UserWarning, match="trained or validated on"):
+        evaluate(ck, dataset, "all")
+    assert evaluation_split(ck, other_dataset) == "all"
+    assert evaluation_split(ck, other_dataset, "val") == "val"
+
+
+def test_macro_f1_counts_a_predicted_class_that_the_split_lacks():
+    from train.engine import _metrics
+    truth = {t: np.zeros(4, dtype=int) for t in ("fault_type", "severity", "location")}
+    pred = {t: np.array([0, 0, 0, 2]) for t in truth}  # class 2 predicted, never true
+    m = _metrics(pred, truth)["fault_type"]
+    names = m["precision"].keys()
+    assert len(names) == 2 and m["precision"][list(names)[1]] == 0.0  # its precision shown
+    assert m["macro_f1"] == pytest.approx((2 * 0.75 / 1.75 + 0.0) / 2)  # and its F1 of 0
+    assert list(m["recall"]) == [list(names)[0]]  # recall only where there are windows

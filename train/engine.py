@@ -75,12 +75,72 @@ def _check_training_config(cfg) -> None:
         value = OmegaConf.select(cfg, name)
         if value is not None:
             check_nonnegative(name, value)
+    _evaluation_sets(cfg)  # the extra evaluation sets' names: distinct, not the test split's
     weights = OmegaConf.select(cfg, "trainer.loss_weights", default=None) or {}
     for task in _monitored_tasks(cfg):
         if task in weights and not float(weights[task]) > 0:
             raise ParameterError(f"trainer.monitor includes {task}, whose loss weight "
                                  f"trainer.loss_weights.{task} is {weights[task]}: an untrained "
                                  f"head would choose the checkpoint; drop it from the monitor")
+
+
+def _evaluation_sets(cfg) -> dict:
+    """The final evaluations, name -> (dataset path, split): ``test`` (the training file's
+    test split) and each of ``data.extra_eval`` whole, under its file's stem. Two extra files
+    of one stem, an extra named ``test`` or the training file itself would overwrite another
+    set's metrics, figures and predictions: a ParameterError naming ``data.extra_eval``."""
+    evals = {"test": (str(cfg.data.path), "test")}
+    extras = OmegaConf.select(cfg, "data.extra_eval", default=None) or []
+    seed = generation_seed(cfg.data.path) if extras else None
+    for extra in extras:
+        name = Path(str(extra)).stem
+        if _same_file(extra, cfg.data.path):
+            raise ParameterError(f"data.extra_eval: {extra} is the training file data.path, "
+                                 "whose test split is evaluated already (and whose other "
+                                 "windows were trained on)")
+        try:  # now, not after the training
+            check_dataset(extra)
+        except DatasetError as exc:
+            raise ParameterError(f"data.extra_eval: {exc}") from None
+        if seed is not None and generation_seed(extra) == seed:
+            raise ParameterError(
+                f"data.extra_eval: {extra} was generated with seed {seed}, like the training "
+                f"file {cfg.data.path}: datagen draws each instance's faults, speed and load "
+                "first, whatever the domain, so its instances are the training split's under "
+                "other nuisances; generate it with another seed")
+        if name in evals:
+            raise ParameterError(
+                f"data.extra_eval: {extra} would be reported as {name!r}, the name of "
+                + ("the training file's test split" if name == "test" else
+                   f"{evals[name][0]}") + "; give each extra evaluation set a file name of "
+                "its own")
+        evals[name] = (str(extra), "all")
+    return evals
+
+
+def generation_seed(path):
+    """The ``seed`` that ``python -m datagen`` generated the dataset at ``path`` with (None
+    for a file without a generator config, such as an ingested recording). Two datasets of
+    one seed share their instances' faults, speeds and loads, whatever their domains."""
+    import h5py
+    try:
+        with h5py.File(path, "r") as f:
+            text = f.attrs.get("config")
+        parsed = OmegaConf.create(str(text)) if text is not None else None
+    except Exception:  # noqa: BLE001 - a missing or foreign file, text that is not YAML
+        return None
+    if parsed is None or not hasattr(parsed, "get") or "pair" not in parsed:
+        return None
+    seed = parsed.get("seed")
+    return None if seed is None else int(seed)
+
+
+def _same_file(a, b) -> bool:
+    """Whether two paths name one existing file (False where either is missing)."""
+    try:
+        return Path(a).samefile(b)
+    except OSError:
+        return False
 
 
 CLASS_COUNTS = {t: len(CLASS_NAMES[t]) for t in TASKS}
@@ -155,13 +215,15 @@ def _metrics(pred, truth) -> dict:
         labels = list(range(len(CLASS_NAMES[t])))
         p, r, _, support = precision_recall_fscore_support(truth[t], pred[t], labels=labels,
                                                            zero_division=0)
-        present = support > 0
+        # the classes with windows or predictions (scikit-learn's default): a class that the
+        # split lacks but the model predicts counts with its F1 of 0, and shows its precision
+        present = (support > 0) | np.isin(labels, pred[t])
         out[t] = {
             "accuracy": float(accuracy_score(truth[t], pred[t])),
             "macro_f1": float(f1_score(truth[t], pred[t], labels=np.array(labels)[present],
                                        average="macro", zero_division=0)),
             "precision": {CLASS_NAMES[t][i]: float(p[i]) for i in labels if present[i]},
-            "recall": {CLASS_NAMES[t][i]: float(r[i]) for i in labels if present[i]},
+            "recall": {CLASS_NAMES[t][i]: float(r[i]) for i in labels if support[i] > 0},
             "confusion": confusion_matrix(truth[t], pred[t], labels=labels).tolist(),
         }
     return out
@@ -240,6 +302,50 @@ def load_checkpoint(path, map_location="cpu"):
     return model, ck
 
 
+def evaluation_split(checkpoint, path, split="auto") -> str:
+    """The split that :func:`evaluate` scores: ``split`` itself, or for ``"auto"`` ``"test"``
+    where ``path`` is the training data of one of the checkpoints (the file, or one generated
+    from the same config: the same ``config_hash``) and ``"all"`` for any other dataset."""
+    if split != "auto":
+        return split
+    paths = [checkpoint] if isinstance(checkpoint, (str, Path)) else list(checkpoint)
+    return _resolve_split(split, path, check_dataset(path), paths,
+                          [load_checkpoint(c)[1] for c in paths])
+
+
+def _trained_on(path, info, ck) -> bool:
+    """Whether the dataset at ``path`` is the checkpoint's training data."""
+    if info.get("config_hash") is not None and info["config_hash"] == ck.get("data_config_hash"):
+        return True
+    trained = OmegaConf.select(OmegaConf.create(ck["config"]), "data.path", default=None)
+    return trained is not None and _same_file(path, trained)
+
+
+def _resolve_split(split, path, info, paths, checkpoints) -> str:
+    """``split`` with ``auto`` resolved (:func:`evaluation_split`); a warning where the
+    windows asked for include some that a checkpoint was trained or validated on."""
+    own = [c for c, ck in zip(paths, checkpoints) if _trained_on(path, info, ck)]
+    if split == "auto":
+        split = "test" if own else "all"
+    seed = generation_seed(path)
+    kin = [c for c, ck in zip(paths, checkpoints) if c not in own and seed is not None
+           and ck.get("data_seed") == seed]
+    if kin:
+        import warnings
+        warnings.warn(f"{path} was generated with seed {seed}, like the training data of "
+                      f"{', '.join(map(str, kin))}: its instances have the faults, speeds and "
+                      "loads of that file's (whatever the domain), and most of those were "
+                      "trained on; a dataset of another seed measures generalisation",
+                      stacklevel=3)
+    if own and split in ("all", "train", "val"):
+        import warnings
+        warnings.warn(f"{path} is the training data of {', '.join(map(str, own))}: its "
+                      f"{split!r} windows include ones it was trained or validated on, so "
+                      "these metrics overstate it (data.split=test scores the held-out ones)",
+                      stacklevel=3)
+    return split
+
+
 def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
              eval_turns=None) -> dict:
     """Metrics of a checkpoint on a dataset split; with ``out_dir`` the figures and every
@@ -255,12 +361,13 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     if not paths:
         raise ParameterError("checkpoint: give a path, or a non-empty list of paths")
     info = check_dataset(path)
+    models = [load_checkpoint(c) for c in paths]
+    split = _resolve_split(split, path, info, paths, [ck for _, ck in models])
     idx = split_indices(path, split)
     summed, truth = None, None  # the members' probabilities summed: the mean's argmax
     sizes = []  # the fault-size estimates of the members that have the head
     if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
         raise ParameterError(f"out_dir={out_dir} is a file, not a directory")
-    models = [load_checkpoint(c) for c in paths]
     set_eval_turns([m for m, _ in models], eval_turns, paths)
     for c, (model, ck) in zip(paths, models):
         if info["samples"] != ck["window_samples"] or len(info["channels"]) != ck["in_channels"]:
@@ -700,6 +807,31 @@ def _training_subset(cfg, train_idx):
 TRAIN_SUBSET_STREAM = 0x5E7
 
 
+def _data_fingerprint(train_idx, val_idx, mean, std) -> str:
+    """What a resumed run must train on again: the training and validation windows (their
+    indices in the file) and the training split's channel statistics, which differ between
+    any two datasets that are not the same data (a hex digest)."""
+    h = hashlib.sha256()
+    for a in (train_idx, val_idx):
+        h.update(np.ascontiguousarray(a, dtype=np.int64).tobytes())
+        h.update(b"|")
+    for a in (mean, std):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return h.hexdigest()[:16]
+
+
+def _epoch_seed(seed: int, epoch: int, rank: int) -> int:
+    """The torch seed of one epoch on one rank (dropout, the averages' random turns): drawn
+    from (seed, epoch, rank) alone, so that a run resumed at an epoch draws what the
+    uninterrupted run drew there."""
+    return int(np.random.SeedSequence([int(seed), int(epoch), int(rank), EPOCH_SEED_STREAM])
+               .generate_state(1, dtype=np.uint64)[0] >> 1)
+
+
+#: fourth word of the per-epoch torch seed (its own stream beside the others of the seed)
+EPOCH_SEED_STREAM = 0xE70C
+
+
 def _check_resumable(ck, cfg, meta, last) -> None:
     """A ``last.pt`` of another model, dataset layout or schema is a clear error, not a
     state-dict mismatch; what may change on resume: epochs, patience, augmentation, schedule."""
@@ -715,6 +847,10 @@ def _check_resumable(ck, cfg, meta, last) -> None:
             # another N, or another seed's draw of it: two training sets mixed
             ("training subset (data.train_windows, seed)", meta["train_subset"],
              ck.get("train_subset")),
+            # another file (or the same one regenerated otherwise) under the same output_dir
+            ("training data (data.path: its training and validation windows and their "
+             "channel statistics)", meta["data_fingerprint"],
+             ck.get("data_fingerprint", meta["data_fingerprint"])),
             ("heads (trainer.loss_weights.fault_size on or off)", meta["classes"],
              ck.get("classes")),
             # the best score so far is of the metric it was trained on (a mean: in any order)
@@ -851,7 +987,12 @@ def _run(cfg, ctx) -> dict:
             # which windows a data.train_windows subset holds (None: the whole split)
             "train_subset": (None if tr_idx.size == split_train.size else
                              hashlib.sha256(np.ascontiguousarray(tr_idx, dtype=np.int64)
-                                            .tobytes()).hexdigest()[:16])}
+                                            .tobytes()).hexdigest()[:16]),
+            "data_fingerprint": _data_fingerprint(tr_idx, va_idx, mean, std),
+            # what evaluate warns of: another dataset of this seed holds the same instances
+            "data_seed": generation_seed(path),
+            # what train.evaluate's split=auto knows the training file by
+            "data_config_hash": info.get("config_hash")}
     if size_scales is not None:  # what the fault-size head's 0..1 outputs are fractions of
         meta["fault_size_scales"] = {k: float(v) for k, v in zip(SIZE_TARGETS, size_scales)}
     start_epoch, best, best_epoch, history, stale = 0, -math.inf, -1, [], 0
@@ -864,15 +1005,29 @@ def _run(cfg, ctx) -> dict:
     if ck is not None:
         _check_resumable(ck, cfg, meta, last)
         ctx.unwrap(model).load_state_dict(ck["model_state"])
+        # the optimiser's moments from last.pt, its hyperparameters (optim.lr, ...) from the
+        # config: under scheduler=none the saved learning rate would otherwise win silently
+        configured = [{k: v for k, v in g.items() if k != "params"}
+                      for g in optimizer.param_groups]
         optimizer.load_state_dict(ck["optimizer_state"])
+        for group, values in zip(optimizer.param_groups, configured):
+            group.update(values)
         start_epoch, best, best_epoch = ck["epoch"] + 1, ck["best"], ck["best_epoch"]
         history, stale = list(ck["history"]), ck["stale"]
-        print(f"resuming from {last} at epoch {start_epoch}")
-    # after the resume check, so a wrong last.pt fails before minutes of caching
-    train_ds, val_ds = _cached(cfg, ctx.unwrap(model), train_ds, val_ds, augment, angles, device,
-                               ctx)
+        if stale >= cfg.trainer.patience:  # it stopped early: launching it again adds nothing
+            print(f"{last} stopped early at epoch {ck['epoch']} (no improvement for {stale} "
+                  f"epochs, trainer.patience={cfg.trainer.patience}): nothing to train; raise "
+                  "trainer.patience to go on")
+            start_epoch = max(start_epoch, int(cfg.trainer.max_epochs))
+        else:
+            print(f"resuming from {last} at epoch {start_epoch}")
+    if start_epoch < cfg.trainer.max_epochs:
+        # after the resume check, so a wrong last.pt fails before minutes of caching
+        train_ds, val_ds = _cached(cfg, ctx.unwrap(model), train_ds, val_ds, augment, angles,
+                                   device, ctx)
     t_train, n_train = 0.0, 0
     for epoch in range(start_epoch, cfg.trainer.max_epochs):
+        torch.manual_seed(_epoch_seed(cfg.seed, epoch, ctx.rank))
         train_ds.epoch = epoch
         if scheduler is not None:
             scheduler.set_epoch(epoch)
@@ -955,9 +1110,7 @@ def _one_turn(model):
 
 def _finish(cfg, path, out_dir: Path, metrics: dict, train_idx) -> None:
     """Final evaluations (of best.pt), the feature baseline, metrics.json and report.md."""
-    evals = {"test": (path, "test")}
-    for extra in cfg.data.extra_eval or []:
-        evals[Path(extra).stem] = (extra, "all")
+    evals = _evaluation_sets(cfg)
     for name, (p, split) in evals.items():
         metrics[name] = evaluate(out_dir / "best.pt", p, split, out_dir=out_dir)
     if cfg.baseline:

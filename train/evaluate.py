@@ -1,5 +1,10 @@
 """``python -m train.evaluate checkpoint=PATH data.path=FILE [data.split=...]``.
 
+``data.split=auto`` (the default) scores the test split of a checkpoint's own training data
+(the file, or one generated from the same config) and every window of any other dataset;
+``test``, ``val``, ``train`` or ``all`` choose (a warning where they reach windows the
+checkpoint was trained or validated on).
+
 ``checkpoint=[A,B,...]`` evaluates the ensemble of those checkpoints (mean class
 probabilities). With ``out_dir=DIR`` the confusion matrices and breakdowns are written there as
 figures, every window's predictions and class probabilities as
@@ -19,7 +24,7 @@ from omegaconf import DictConfig
 from gearsim.cli import exit_on_parameter_error
 
 from .data import TASKS
-from .engine import evaluate
+from .engine import evaluate, evaluation_split
 
 
 @hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
@@ -28,13 +33,16 @@ def main(cfg: DictConfig) -> None:
     checkpoint = cfg.checkpoint
     if not isinstance(checkpoint, str):  # a list: an ensemble
         checkpoint = [str(c) for c in checkpoint]
-    m = evaluate(checkpoint, cfg.data.path, cfg.data.split, out_dir=cfg.out_dir,
+    split = evaluation_split(checkpoint, cfg.data.path, cfg.data.split)
+    m = evaluate(checkpoint, cfg.data.path, split, out_dir=cfg.out_dir,
                  eval_turns=cfg.eval_turns)
     if cfg.out_dir is not None:  # everything, with what it was measured on
         record = {"checkpoint": checkpoint if isinstance(checkpoint, list) else [checkpoint],
-                  "dataset": str(cfg.data.path), "split": cfg.data.split, **m}
-        (Path(cfg.out_dir) / f"metrics_{Path(cfg.data.path).stem}_{cfg.data.split}.json"
+                  "dataset": str(cfg.data.path), "split": split, **m}
+        (Path(cfg.out_dir) / f"metrics_{Path(cfg.data.path).stem}_{split}.json"
          ).write_text(json.dumps(record, indent=2))
+    print(f"{cfg.data.path}, split {split}" + (" (data.split=auto)"
+                                               if cfg.data.split == "auto" else ""))
     print(json.dumps({t: {"accuracy": m[t]["accuracy"], "macro_f1": m[t]["macro_f1"]}
                       for t in TASKS}))
     if "by_snr" in m:  # fault-type accuracy by severity and SNR band: where it is lost
