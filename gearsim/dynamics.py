@@ -128,6 +128,9 @@ class Operating:
         if sum(a for _, a, _ in self.speed_fluctuation) >= 0.9:
             raise ParameterError("speed_fluctuation amplitudes must sum to < 0.9 (the speed "
                                  "must stay positive)")
+        if sum(a for _, a, _ in self.load_fluctuation) >= 1.0:
+            raise ParameterError("load_fluctuation amplitudes must sum to < 1 (the load must "
+                                 "stay positive: the model has no back-flank contact)")
 
     @property
     def shaft_frequency(self) -> float:
@@ -1219,7 +1222,9 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
     configurations : sequence of dict
         Each with optional keys ``faults`` (sequence of faults), ``operating``
         (:class:`Operating`), ``parameters`` (:class:`DynamicParameters`), ``initial_angle``
-        (pinion angle at t = 0, rad).
+        (pinion angle at t = 0, rad; the integration starts at the grid node nearest it, at
+        most half a step away, about 1e-3 of a mesh angle: ``pinion_angle[0]`` of the result
+        is the angle used).
     duration : float
         Recorded duration after the transient (s).
     sample_rate : float
@@ -1238,7 +1243,11 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
         Speed range (rpm) the integration grid is designed for. By default the batch's own
         range, so a configuration's result depends on the fastest and slowest speed in its
         batch; give a fixed range (containing every configuration's) to make each result
-        independent of the batch composition, as the dataset generator does.
+        independent of the batch composition, as the dataset generator does. The grid's step
+        also follows the largest ``mesh_damping_ratio`` of the batch (RK4 stability of the
+        mesh damping): configurations of different ratios batched together share the finer
+        grid, and their results differ from those of each alone at about 1e-3 (the dataset
+        generator uses one ratio for every instance).
     body : str
         Gear-body model of the stiffness.
     store_state : bool
@@ -1435,6 +1444,7 @@ def simulate(pair: GearPair, operating: Operating | None = None, faults=(),
     -------
     SimulationResult
     """
+    faults = faults_from_list(faults)  # one fault, fault dicts: the fault objects, first
     out = simulate_batch(pair, [{"faults": faults, "operating": operating,
                                  "parameters": parameters, "initial_angle": initial_angle}],
                          duration=duration, sample_rate=sample_rate, transient=transient,
@@ -1456,6 +1466,6 @@ def simulate(pair: GearPair, operating: Operating | None = None, faults=(),
     return SimulationResult(time=out["time"], housing_acceleration=out["housing_acceleration"][0],
                             mesh_force=out["mesh_force"][0], dte=out["dte"][0],
                             sample_rate=sample_rate, operating=op, pair=pair,
-                            faults=tuple(faults or ()), pinion_angle=out["pinion_angle"][0],
+                            faults=faults, pinion_angle=out["pinion_angle"][0],
                             displacement=disp, velocity=vel,
                             acceleration=acc, bearing_force=bearing)

@@ -155,6 +155,26 @@ def crack_depth_limit(gear: Gear, crack: Crack) -> float:
     return min(limit, height_limit)
 
 
+def _check_crack_path_inside(gear: Gear, crack: Crack, member_name: str, depth: float):
+    """The crack runs from its mouth into the tooth: its line h_m - (Y - Y_m) tan(nu) must stay
+    inside the loaded flank up to its tip (a crack flatter than the flank's taper runs through
+    the air beside the tooth, and its stated depth would cut nothing)."""
+    y_m, h_m = _crack_mouth(gear, crack)
+    if depth <= 0.0:
+        return
+    y_tip = y_m + depth * math.cos(crack.angle)
+    ys = y_m + (y_tip - y_m) * np.linspace(0.0, 1.0, 65)[1:]
+    line = h_m - (ys - y_m) * math.tan(crack.angle)
+    flank = flank_half_thickness(gear, np.minimum(ys, _y_tip(gear)))
+    outside = line > flank + 1e-9 * max(h_m, 1e-12)
+    if outside.any():
+        raise ParameterError(
+            f"crack angle {math.degrees(crack.angle):.1f}° at start {crack.start:g} m on the "
+            f"{member_name} runs out through the loaded flank (its line leaves the tooth "
+            f"{float(ys[outside][0] - y_m):.3g} m above the mouth): the angle must be steeper "
+            "than the flank's taper there")
+
+
 def validate_fault(gear: Gear, fault, member_name: str, active_radii):
     """Check a fault against the tooth geometry; raise ParameterError naming field and limit."""
     if fault.tooth >= gear.teeth:
@@ -166,6 +186,7 @@ def validate_fault(gear: Gear, fault, member_name: str, active_radii):
             raise ParameterError(f"crack start must be < {_y_tip(gear) - gear.root_axial_position:.6g}"
                                  f" m (the tooth height), got {fault.start!r}")
         q_max = crack_depth_limit(gear, fault)
+        _check_crack_path_inside(gear, fault, member_name, min(fault.depth, q_max))
         if fault.depth >= q_max:
             raise ParameterError(f"crack depth must be < {q_max:.6g} m for angle "
                                  f"{math.degrees(fault.angle):.1f}° and start {fault.start:g} m on "
@@ -265,13 +286,25 @@ class FaultyTooth:
         M = self.centres.size
         depth = np.zeros(y.shape + (M,))
         cover = np.zeros(y.shape + (M,))
+        rows = [s.rows(y - y_c) for y_c, s in self._spall_geo if isinstance(s.shape, str)]
+        if rows:  # the union of the spalls' extents across the face, the deeper one where
+            # they overlap: cut at every edge into disjoint pieces, each counted once
+            lo = np.stack([np.broadcast_to(r[0], y.shape) for r in rows], axis=-1)
+            hi = np.stack([np.broadcast_to(r[1], y.shape) for r in rows], axis=-1)
+            d = np.stack([np.broadcast_to(r[2], y.shape) for r in rows], axis=-1)
+            cuts = np.sort(np.concatenate([lo, hi], axis=-1), axis=-1)    # (..., 2n)
+            a, b = cuts[..., :-1], cuts[..., 1:]                            # pieces
+            mid = 0.5 * (a + b)
+            inside = (lo[..., None, :] <= mid[..., None]) & (mid[..., None] < hi[..., None, :])
+            piece_depth = np.max(np.where(inside, d[..., None, :], 0.0), axis=-1)
+            piece_covered = np.any(inside, axis=-1) & (b > a)
+            share = _strip_overlap(a, b, self.edges)                       # (..., 2n-1, M)
+            depth = np.sum(share * piece_depth[..., None], axis=-2)
+            cover = np.sum(share * piece_covered[..., None], axis=-2)
         for y_c, s in self._spall_geo:
             dy = y - y_c
             if isinstance(s.shape, str):
-                lo, hi, d = s.rows(dy)
-                frac = _strip_overlap(lo, hi, self.edges)
-                depth = np.maximum(depth, d[..., None] * frac)
-                cover = np.maximum(cover, frac)
+                continue  # in the union above
             else:
                 m = s.shape
                 n_rows, n_cols = m.shape

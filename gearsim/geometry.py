@@ -281,6 +281,11 @@ class GearPair:
             raise ParameterError(
                 "the gear tip reaches below the pinion base circle (interference): "
                 f"start of active contact at {self.start_of_contact:.6g} m from T1")
+        if self.end_of_contact >= self.line_of_action_length:
+            raise ParameterError(
+                "the pinion tip reaches below the gear base circle (interference): end of "
+                f"active contact at {self.end_of_contact:.6g} m from T1, beyond the line of "
+                f"action's {self.line_of_action_length:.6g} m")
         if self.contact_ratio < 1.0:
             raise ParameterError(
                 f"contact ratio must be >= 1 for continuous meshing, got {self.contact_ratio:.4f}")

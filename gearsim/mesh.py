@@ -97,7 +97,9 @@ class MeshStiffness:
     faults : tuple
         The faults (:class:`~gearsim.Crack`, :class:`~gearsim.Spall`) of the pair.
     slices : int
-        Slices across the face width of the faulty teeth (1 unless a crack varies across it).
+        Slices across the face width of the faulty teeth: the number asked for, or by default
+        that of the tooth pairs with a crack varying across the face (40; 1 if there is none).
+        By default only those pairs are sliced; other faulty pairs keep one slice.
     """
 
     pair: GearPair
@@ -368,10 +370,14 @@ def _prepare_faults(pair: GearPair, faults, slices):
         try:
             key = (member, active, _fault_key(f))
             if key not in _VALIDATED:
-                validate_fault(member, f, f.member, active)
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    validate_fault(member, f, f.member, active)
                 if len(_VALIDATED) > 4096:
                     _VALIDATED.clear()
-                _VALIDATED.add(key)
+                _VALIDATED[key] = [(w.message, w.category) for w in caught]
+            for message, category in _VALIDATED[key]:  # on every call, not the first only
+                warnings.warn(message, category, stacklevel=3)
         except ParameterError as exc:
             raise ParameterError(f"faults[{i}] ({type(f).__name__.lower()} on {f.member} tooth "
                                  f"{f.tooth}): {exc}") from None
@@ -381,17 +387,34 @@ def _prepare_faults(pair: GearPair, faults, slices):
                           FaultWarning, stacklevel=3)
         by_tooth.setdefault((f.member, f.tooth), []).append(f)
     by_tooth = {k: v for k, v in by_tooth.items() if not all(f.is_null for f in v)}
-    varies = any(isinstance(f, Crack) and not f.is_null and f.varies_across_face
-                 for v in by_tooth.values() for f in v)
-    if slices is None:
-        slices = DEFAULT_SLICES if varies else 1
-    slices = check_integer("slices", slices, minimum=1)
-    teeth = {k: _faulty_tooth(getattr(pair, k[0]), tuple(v), slices) for k, v in by_tooth.items()}
-    return faults, teeth, slices
+    if slices is not None:
+        slices = check_integer("slices", slices, minimum=1)
+
+    def own(v):  # a tooth's own slice count: the slice model only where a crack varies
+        if slices is not None:
+            return slices
+        return DEFAULT_SLICES if any(isinstance(f, Crack) and not f.is_null
+                                     and f.varies_across_face for f in v) else 1
+    teeth = {k: _faulty_tooth(getattr(pair, k[0]), tuple(v), own(v)) for k, v in by_tooth.items()}
+    used = max((ft.slices for ft in teeth.values()), default=slices or 1)
+    return faults, teeth, used if slices is None else slices
+
+
+def _pair_teeth(which: dict, slices):
+    """The faulty teeth of one tooth pair on one slice count: the given ``slices``, or (None,
+    automatic) the larger of the two teeth's own (a tooth pair is sliced as one). So a tooth
+    whose mate is healthy or uniformly faulty keeps one slice, whatever other teeth carry: a
+    crack varying across the face elsewhere on the gears does not change a spall's stiffness
+    (a partial-width spall in independent slices loses more stiffness than in the one-slice
+    model with its torsion term, docs/faults.md)."""
+    present = [ft for ft in which.values() if ft is not None]
+    S = slices if slices is not None else max(ft.slices for ft in present)
+    return {m: (ft if ft is None or ft.slices == S else _faulty_tooth(ft.gear, ft.faults, S))
+            for m, ft in which.items()}, S
 
 
 _FAULTY_TOOTH_CACHE: "dict" = {}
-_VALIDATED: "set" = set()
+_VALIDATED: "dict" = {}  # fault key -> the warnings its validation gave
 
 
 def _fault_key(f):
@@ -517,8 +540,9 @@ def mesh_stiffness(pair: GearPair, faults: Sequence = (), body: str = "improved"
     quadrature_nodes : int
         Gauss nodes (per segment) of the tooth energy integrals.
     slices : int, optional
-        Slices across the face width of faulty teeth; default 40 when a crack varies across the
-        width, else 1.
+        Slices across the face width of faulty tooth pairs. Default: 40 for a pair where a
+        tooth has a crack that varies across the width, 1 for the other faulty pairs (so a
+        fault's stiffness does not depend on the faults of teeth it does not mesh with).
 
     Returns
     -------
@@ -535,6 +559,7 @@ def mesh_stiffness(pair: GearPair, faults: Sequence = (), body: str = "improved"
     """
     check_choice("body", body, BODY_MODELS)
     check_choice("hertz", hertz, HERTZ_LAWS)
+    requested = slices
     faults, teeth, slices = _prepare_faults(pair, faults, slices)
     if hertz == "load_dependent" and torque is None:
         raise ParameterError("torque (pinion torque, N·m) is required for "
@@ -589,11 +614,14 @@ def mesh_stiffness(pair: GearPair, faults: Sequence = (), body: str = "improved"
         faulty = active & ((key_p >= 0) | (key_g >= 0))
         for kp, kg in sorted(set(zip(key_p[faulty].tolist(), key_g[faulty].tolist()))):
             sel = faulty & (key_p == kp) & (key_g == kg)
-            which = {"pinion": teeth.get(("pinion", kp)), "gear": teeth.get(("gear", kg))}
+            which, pair_slices = _pair_teeth(
+                {"pinion": teeth.get(("pinion", kp)), "gear": teeth.get(("gear", kg))},
+                requested)
             (fc, stiff), _, _ = _evaluate_unique(
                 position[sel], pair.base_pitch,
                 lambda pos: (_faulty_pair_compliances(pair, which, pos, body,
-                                                      quadrature_nodes, slices, contact_gap),
+                                                      quadrature_nodes, pair_slices,
+                                                      contact_gap),
                              None, None))
             for c in COMPONENTS:
                 comps[c][sel] = fc[c]

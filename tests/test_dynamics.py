@@ -272,6 +272,8 @@ def test_speed_fluctuation_smears_the_spectrum(pair, healthy):
     (lambda: Operating(speed_rpm=-10.0), "speed_rpm must be > 0"),
     (lambda: Operating(load_torque=0.0), "load_torque must be > 0"),
     (lambda: Operating(speed_fluctuation=((1.0, 0.5, 0.0), (2.0, 0.45, 0.0))), "sum to < 0.9"),
+    (lambda: Operating(load_fluctuation=((1.0, 0.5, 0.0), (2.0, 0.5, 0.0))),
+     "load_fluctuation amplitudes must sum to < 1"),
     (lambda: DynamicParameters(mesh_damping_ratio=2.0), "mesh_damping_ratio"),
     (lambda: gearsim.simulate(gearsim.preset("seed_validation"), duration=0.01),
      "bearing_stiffness_x must be set"),
@@ -449,3 +451,15 @@ def test_chunks_of_the_batch_do_not_change_the_results(pair, monkeypatch):
     for key in ("dte", "mesh_force", "housing_acceleration", "pinion_angle", "state"):
         assert np.array_equal(whole[key], split[key]), key
     assert whole["state"].shape == (3, whole["time"].size, 15)
+
+
+def test_simulate_takes_one_fault_or_fault_mappings(pair):
+    crack = Crack("pinion", 3, depth=1e-3)
+    one = gearsim.simulate(pair, Operating(1000.0, 30.0), faults=crack, duration=0.02,
+                           transient=0.01)
+    assert one.faults == (crack,)
+    mapped = gearsim.simulate(pair, Operating(1000.0, 30.0), duration=0.02, transient=0.01,
+                              faults=[{"type": "crack", "member": "pinion", "tooth": 3,
+                                       "depth": 1e-3}])
+    assert mapped.faults == (crack,)
+    assert np.array_equal(one.housing_acceleration, mapped.housing_acceleration)

@@ -102,6 +102,24 @@ def test_uniform_crack_is_the_same_in_the_slice_model(pair):
         assert np.allclose(sliced.stiffness, plain.stiffness, rtol=1e-10)
 
 
+def test_a_fault_does_not_change_with_the_faults_of_teeth_it_does_not_mesh_with(pair):
+    # a crack varying across the face slices its own tooth pairs only: an off-centre spall on
+    # the pinion keeps its one-slice stiffness wherever its tooth meets a healthy gear tooth
+    from gearsim.mesh import DEFAULT_SLICES
+    spall = Spall("pinion", 0, center=pair.pinion.pitch_radius, length=2e-3, width=8e-3,
+                  depth=4e-4, offset=6e-3)
+    crack = Crack("gear", 10, depth=5e-4, length=5e-3)  # partial length: varies across
+    alone, both = tvms(pair, [spall]), tvms(pair, [spall, crack])
+    assert alone.slices == 1 and both.slices == DEFAULT_SLICES
+    period = pair.pinion.teeth * pair.gear.teeth // np.gcd(pair.pinion.teeth, pair.gear.teeth)
+    full = tvms(pair, [spall], revolutions=period / pair.pinion.teeth)
+    meshes_crack = np.any(both.gear_tooth == 10, axis=1)
+    assert meshes_crack.any() and (~meshes_crack).any()
+    k_alone = full.stiffness[:both.stiffness.size]
+    assert np.array_equal(both.stiffness[~meshes_crack], k_alone[~meshes_crack])
+    assert not np.allclose(both.stiffness[meshes_crack], k_alone[meshes_crack])
+
+
 def test_slice_count_converges(pair):
     crack = Crack("pinion", 0, depth=2e-3, length=15e-3, front="parabolic")
     ref = tvms(pair, [crack], slices=160).stiffness
@@ -279,6 +297,8 @@ def test_spall_outside_the_active_profile_warns(pair):
         r = tvms(pair, [Spall("pinion", 0, center=low, length=0.3e-3, width=4e-3,
                               depth=0.2e-3)])
     assert np.all(r.stiffness <= healthy_like(pair, r) * (1 + 1e-12))
+    with pytest.warns(FaultWarning, match="outside the active profile"):  # every call warns
+        tvms(pair, [Spall("pinion", 0, center=low, length=0.3e-3, width=4e-3, depth=0.2e-3)])
 
 
 def test_shapes_elliptical_rotated_and_depth_map(pair):
@@ -338,3 +358,25 @@ def test_a_repeated_fault_warns_and_changes_nothing():
     with pytest.warns(FaultWarning, match="repeats an earlier fault on the pinion tooth 0"):
         twice = gearsim.mesh_stiffness(pair, faults=[c, c], points_per_mesh=8)
     assert np.array_equal(once.stiffness, twice.stiffness)
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.1e-3, 0.37e-3])
+def test_two_spalls_side_by_side_are_the_spall_they_make_together(pair, shift):
+    # the halves of a spall, meeting at a strip edge or inside a strip, remove what the
+    # whole does: their extents across the face are united, not the larger strip share taken
+    r = pair.pinion.pitch_radius
+    whole = Spall("pinion", 0, center=r, length=2e-3, width=6e-3, depth=3e-4, offset=shift)
+    halves = [Spall("pinion", 0, center=r, length=2e-3, width=3e-3, depth=3e-4,
+                    offset=shift + side * 1.5e-3) for side in (-1, 1)]
+    a, b = tvms(pair, [whole]).stiffness, tvms(pair, halves).stiffness
+    assert np.allclose(a, b, rtol=1e-12, atol=0)
+
+
+def test_a_crack_running_out_through_the_flank_is_refused():
+    # at 0 or 5 degrees from the centreline the crack line leaves the tapering flank before
+    # its tip: its depth would cut air (within crack_depth_limit, which only checks the far flank)
+    p = gearsim.preset("seed_dynamics")
+    for angle, depth in ((0.0, 6.78e-3), (5.0, 6.8e-3)):
+        with pytest.raises(ParameterError, match="runs out through the loaded flank"):
+            tvms(p, [Crack("pinion", 0, depth=depth, angle=math.radians(angle))])
+    tvms(p, [Crack("pinion", 0, depth=5e-3, angle=math.radians(10.0))])  # inside: accepted

@@ -98,6 +98,16 @@ def test_pair_must_share_module_and_mesh_continuously():
         GearPair(make_gear(), make_gear(), center_distance=0.05)
 
 
+def test_interference_is_refused_on_either_gear():
+    # a long-addendum 30-tooth pinion against an 18-tooth gear reaches below the gear's base
+    # circle; the same two the other way round, below the pinion's
+    long_, short = make_gear(teeth=30, addendum_coefficient=1.5), make_gear(teeth=18)
+    with pytest.raises(ParameterError, match="pinion tip reaches below the gear base circle"):
+        GearPair(long_, short)
+    with pytest.raises(ParameterError, match="gear tip reaches below the pinion base circle"):
+        GearPair(short, long_)
+
+
 def test_presets_and_unknown_preset():
     pair = gearsim.preset("seed_dynamics")
     assert (pair.pinion.teeth, pair.gear.teeth) == (26, 31)
