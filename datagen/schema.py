@@ -267,14 +267,6 @@ def _check_open(f, path, h5py) -> dict:
                                f"({n_instances}), got "
                                + (str(table.shape) if isinstance(table, h5py.Dataset)
                                   else "a group"))
-    _check_instances_agree(f, path, n)
-    if sig.chunks is not None and n:  # a window never written reads back as zeros
-        per = [math.ceil(a / c) for a, c in zip(sig.shape, sig.chunks)]
-        expected, stored = math.prod(per), sig.id.get_num_chunks()
-        if stored < expected:
-            raise DatasetError(f"{path}: /signals has {stored} of its {expected} chunks: "
-                               "windows that were never written (an interrupted or damaged "
-                               "file)")
     for name, classes in CLASS_NAMES.items():  # codes inside the schema's classes
         d = f[f"labels/{name}"]
         stored = d.attrs.get("class_names")
@@ -287,6 +279,14 @@ def _check_open(f, path, h5py) -> dict:
             raise DatasetError(f"{path}: /labels/{name} holds codes {int(codes.min())} to "
                                f"{int(codes.max())}; the schema's are 0 to "
                                f"{len(classes) - 1} ({', '.join(classes)})")
+    _check_instances_agree(f, path, n)
+    if sig.chunks is not None and n:  # a window never written reads back as zeros
+        per = [math.ceil(a / c) for a, c in zip(sig.shape, sig.chunks)]
+        expected, stored = math.prod(per), sig.id.get_num_chunks()
+        if stored < expected:
+            raise DatasetError(f"{path}: /signals has {stored} of its {expected} chunks: "
+                               "windows that were never written (an interrupted or damaged "
+                               "file)")
     try:
         rate = float(f.attrs["sample_rate"])
     except (KeyError, TypeError, ValueError):

@@ -1635,3 +1635,71 @@ def test_macro_f1_counts_a_predicted_class_that_the_split_lacks():
     assert len(names) == 2 and m["precision"][list(names)[1]] == 0.0  # its precision shown
     assert m["macro_f1"] == pytest.approx((2 * 0.75 / 1.75 + 0.0) / 2)  # and its F1 of 0
     assert list(m["recall"]) == [list(names)[0]]  # recall only where there are windows
+
+
+def test_line_clipping_reads_its_median_inside_the_tracking_pass_band():
+    # a residual of white noise low-passed at 30 % of its orders, as the order tracking
+    # leaves it at high speeds or low sampling rates: the median over every order would lie
+    # in the stop band and clip the pass band to almost nothing
+    from train.models import clip_lines
+    n = 26 * 40
+    spec = torch.fft.rfft(torch.randn(4, 1, n, generator=torch.Generator().manual_seed(0),
+                                      dtype=torch.float64))
+    spec[..., int(0.3 * spec.shape[-1]):] = 0
+    y = torch.fft.irfft(spec, n=n)
+    kept = clip_lines(y, 26).pow(2).mean().sqrt() / y.pow(2).mean().sqrt()
+    assert 0.95 < float(kept) <= 1.0
+
+
+def test_the_front_end_combines_on_the_device_of_its_parts():
+    # from_front_end builds every tensor on its parts' device (a CUDA model's cached or
+    # variable-revolution averages); the meta device stands in for a GPU here
+    from train.models import SynchronousAverages
+    b, r, c = 3, 2, 1
+    parts = {"mean": torch.zeros(b, r, c), "var": torch.ones(b, r, c),
+             "cross": torch.ones(b, r, c), "pinion": torch.zeros(b, r, c, 8),
+             "gear": torch.zeros(b, r, c, 9)}
+    meta = {k: v.to("meta") for k, v in parts.items()}
+    out = SynchronousAverages.from_front_end(meta, gain=torch.ones(b), sigma=torch.ones(b, c),
+                                             realisation=torch.ones(b, dtype=torch.long),
+                                             sign=torch.ones(b))
+    assert out["pinion"].device.type == "meta" and out["gear"].shape == (b, c, 9)
+
+
+def test_the_width_probe_leaves_the_batch_norm_statistics_alone():
+    from train.models import SynchronousAverages
+    m = SynchronousAverages(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN",
+                                                   "standardise": False}, 26, 31,
+                            pinion_revolutions=4, gear_revolutions=3)
+    norms = [mod for mod in m.modules() if isinstance(mod, torch.nn.BatchNorm1d)]
+    assert norms and all(int(bn.num_batches_tracked) == 0 for bn in norms)
+    assert all(torch.equal(bn.running_var, torch.ones_like(bn.running_var)) for bn in norms)
+    assert m.training  # the probe gave the mode back
+
+
+def test_an_inner_model_too_deep_for_its_input_fails_at_construction():
+    from train.models import OrderTracked
+    with pytest.raises(ValueError, match="cannot take order-tracked windows of 256 points"):
+        OrderTracked(2, {"fault_type": 4}, {"_target_": "train.models.WDCNN"},
+                     samples_per_rev=256, revolutions=2, average=True)
+
+
+def test_a_constant_window_standardises_to_zero():
+    from train.models import standardise
+    # 5.1 is not a float32 number: the mean is off by rounding, which unit RMS would blow up
+    z = standardise(torch.full((1, 2, 4097), 5.1))
+    assert torch.count_nonzero(z) == 0
+    x = torch.randn(1, 1, 4096, generator=torch.Generator().manual_seed(0)) * 1e-3 + 5.0
+    assert float(standardise(x).pow(2).mean()) == pytest.approx(1.0, rel=1e-3)
+
+
+def test_predictions_do_not_depend_on_the_batch(trained, dataset, tmp_path, monkeypatch):
+    import train.predict as predict
+    rec = _recording(tmp_path, dataset, "npy")
+    whole = predict.predict_recording(trained, rec, 20000.0)
+    monkeypatch.setattr(predict, "PREDICT_BATCH", 1)
+    one = predict.predict_recording(trained, rec, 20000.0)
+    assert one["per_window"] == whole["per_window"]
+    for task, p in whole["probabilities"].items():
+        for name, v in p.items():
+            assert np.allclose(one["probabilities"][task][name], v, atol=1e-6)

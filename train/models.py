@@ -19,8 +19,13 @@ def standardise(x, eps: float = 1e-8):
     A rig's sensor sensitivity, transfer path and load level scale the whole signal; the fault
     shows in its shape. Part of the model, so training, evaluation and prediction agree.
     """
-    x = x - x.mean(dim=-1, keepdim=True)
-    return x / (x.pow(2).mean(dim=-1, keepdim=True).sqrt() + eps)
+    mean = x.mean(dim=-1, keepdim=True)
+    x = x - mean
+    rms = x.pow(2).mean(dim=-1, keepdim=True).sqrt()
+    # a constant window has an RMS of its rounding errors only: relative to its level, that
+    # is no signal, and it stays zero instead of rounding noise scaled up to unit RMS
+    floor = eps + float(torch.finfo(x.dtype).eps) * 16 * mean.abs()
+    return torch.where(rms > floor, x / (rms + eps), torch.zeros_like(x))
 
 
 #: the fault-type classes of the dataset schema (``docs/dataset.md``), in label order, and
@@ -317,7 +322,7 @@ def whiten(y, floor: float = 1e-3):
 LINE_CLIP = 3.0
 
 
-def clip_lines(y, teeth: int, factor: float = LINE_CLIP):
+def clip_lines(y, teeth: int, factor: float = LINE_CLIP, band: float | None = None):
     """Residuals (batch, c, n) of a synchronous average of a ``teeth``-tooth gear with their
     strong spectral lines clipped: every Fourier coefficient of an order that is not a
     multiple of ``teeth`` (the mesh harmonics the residual has removed, and the mean) and is
@@ -331,12 +336,19 @@ def clip_lines(y, teeth: int, factor: float = LINE_CLIP):
     the noise as the whitening raises it (the spectral-line removal of discrete-random
     separation, Antoni and Randall 2004, "Unsupervised noise cancellation for vibration
     signals", MSSP 18, 89, with a median threshold in place of their adaptive filter).
+
+    The median is read over the lowest ``band`` of the orders (:data:`NOISE_FLOOR_BAND` by
+    default, as :func:`noise_floor`): the order tracking low-passes the averages, and at high
+    speeds or low sampling rates a median over every order would fall into its stop band and
+    clip the pass band down to nearly nothing.
     """
+    band = NOISE_FLOOR_BAND if band is None else float(band)
     spec = torch.fft.rfft(y, dim=-1)
     mag = spec.abs()
     order = torch.arange(mag.shape[-1], device=y.device)
     present = order % int(teeth) != 0
-    median = mag[..., present].median(dim=-1, keepdim=True).values
+    read = present & (order <= band * (mag.shape[-1] - 1))
+    median = mag[..., read].median(dim=-1, keepdim=True).values
     limit = factor * median
     scale = torch.where(present & (mag > limit), limit / torch.clamp(mag, min=1e-30),
                         torch.ones_like(mag))
@@ -514,6 +526,11 @@ class OrderTracked(nn.Module):
         vibration = in_channels - 1
         self.inner = instantiate(inner, in_channels=vibration * (2 if mesh_teeth else 1),
                                  classes=classes)
+        features = getattr(self.inner, "features", None)
+        if features is not None:  # fails now, not at the first batch
+            length = self.samples_per_rev * (1 if self.average else self.revolutions)
+            _probe_width(features, vibration * (2 if mesh_teeth else 1), length,
+                         "order-tracked windows")
 
     def resample(self, x):
         """Vibration channels at equal angle steps: (batch, channels - 1, revolutions x spr),
@@ -538,6 +555,23 @@ class OrderTracked(nn.Module):
         if self.mesh_teeth:
             y = self.mesh_residual(y)
         return self.inner(y)
+
+
+def _probe_width(features, channels: int, length: int, what: str = "the averages") -> int:
+    """Output width of ``features`` on inputs (2, channels, length), found in eval mode (a
+    probe in training mode would count a batch of zeros into the batch-norm statistics); a
+    ValueError where the network cannot take inputs that short."""
+    mode = features.training
+    features.eval()
+    try:
+        with torch.no_grad():
+            return int(features(torch.zeros(2, channels, length)).shape[1])
+    except RuntimeError as exc:
+        raise ValueError(f"the inner model cannot take {what} of {length} points (its strides "
+                         f"and pooling shrink them to nothing: {str(exc).splitlines()[0]}); "
+                         "use longer inputs or a smaller first_stride / fewer blocks") from None
+    finally:
+        features.train(mode)
 
 
 class SynchronousAverages(nn.Module):
@@ -656,9 +690,8 @@ class SynchronousAverages(nn.Module):
              + self.noise_scaled_residual) * (in_channels - 1)
         self.pinion_features = instantiate(inner, in_channels=c, classes=classes).features
         self.gear_features = instantiate(inner, in_channels=c, classes=classes).features
-        with torch.no_grad():
-            n = (self.pinion_features(torch.zeros(2, c, self.pinion_period)).shape[1]
-                 + self.gear_features(torch.zeros(2, c, self.gear_period)).shape[1])
+        n = (_probe_width(self.pinion_features, c, self.pinion_period)
+             + _probe_width(self.gear_features, c, self.gear_period))
         self.centred_view_meshes = None
         if centred_view_meshes is not None:
             m = centred_view_meshes
@@ -861,15 +894,16 @@ class SynchronousAverages(nn.Module):
         if single:
             parts = {key: v[None] for key, v in parts.items()}
         b, r, c = parts["mean"].shape
-        f64 = torch.float64
-        gain = torch.as_tensor(gain, dtype=f64).reshape(-1, 1).expand(b, 1)
-        sigma = torch.as_tensor(sigma, dtype=f64)
+        f64, dev = torch.float64, parts["mean"].device  # on the front end's device (CUDA)
+        gain = torch.as_tensor(gain, dtype=f64, device=dev).reshape(-1, 1).expand(b, 1)
+        sigma = torch.as_tensor(sigma, dtype=f64, device=dev)
         sigma = sigma.reshape(1, 1) if sigma.dim() == 0 else sigma.reshape(-1, c)
-        s = torch.as_tensor(sign, dtype=f64).reshape(-1, 1).expand(b, 1) * sigma.expand(b, c)
+        s = (torch.as_tensor(sign, dtype=f64, device=dev).reshape(-1, 1).expand(b, 1)
+             * sigma.expand(b, c))
         if r == 1 and bool(torch.any(s != 0)):
             raise ValueError("noise augmentation needs noise realisations in the front end")
-        k = torch.as_tensor(realisation).reshape(-1).expand(b).clamp(max=r - 1)
-        rows = torch.arange(b)
+        k = torch.as_tensor(realisation, device=dev).reshape(-1).expand(b).clamp(max=r - 1)
+        rows = torch.arange(b, device=dev)
         mean = gain * parts["mean"][:, 0] + s * parts["mean"][rows, k]
         var = (gain ** 2 * parts["var"][:, 0] + s ** 2 * parts["var"][rows, k]
                + 2 * gain * s * parts["cross"][rows, k])

@@ -28,6 +28,11 @@ from .engine import fault_sizes_in_si, load_checkpoint, set_eval_turns
 __all__ = ["predict_recording"]
 
 
+#: windows per forward pass of :func:`predict_recording` (the evaluation's batch size); the
+#: predictions do not depend on it (each window is order-tracked on its own grid)
+PREDICT_BATCH = 64
+
+
 def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = None,
                       variable: str | None = None, eval_turns: int | None = None) -> dict:
     """Per-window and aggregated predictions (class names and probabilities) of a recording.
@@ -58,8 +63,11 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
     if not np.all(np.isfinite(z)):
         raise ParameterError(f"input {path}: values up to {np.abs(w).max():.3g} overflow the "
                              "model's float32 input after normalisation (check the units)")
-    with torch.no_grad():
-        out = model.eval()(torch.from_numpy(z))
+    model.eval()
+    with torch.no_grad():  # in batches: memory bounded whatever the recording's length
+        parts = [model(torch.from_numpy(z[i:i + PREDICT_BATCH]))
+                 for i in range(0, z.shape[0], PREDICT_BATCH)]
+    out = {key: torch.cat([o[key] for o in parts]) for key in parts[0]}
     result = {"windows": int(w.shape[0]), "warning": warning, "per_window": {},
               "aggregate": {}, "probabilities": {}}
     sizes = out.pop("fault_size", None)
