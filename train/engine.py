@@ -15,6 +15,7 @@ import hashlib
 import json
 import math
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -331,14 +332,12 @@ def _resolve_split(split, path, info, paths, checkpoints) -> str:
     kin = [c for c, ck in zip(paths, checkpoints) if c not in own and seed is not None
            and ck.get("data_seed") == seed]
     if kin:
-        import warnings
         warnings.warn(f"{path} was generated with seed {seed}, like the training data of "
                       f"{', '.join(map(str, kin))}: its instances have the faults, speeds and "
                       "loads of that file's (whatever the domain), and most of those were "
                       "trained on; a dataset of another seed measures generalisation",
                       stacklevel=3)
     if own and split in ("all", "train", "val"):
-        import warnings
         warnings.warn(f"{path} is the training data of {', '.join(map(str, own))}: its "
                       f"{split!r} windows include ones it was trained or validated on, so "
                       "these metrics overstate it (data.split=test scores the held-out ones)",
@@ -704,7 +703,6 @@ def _check_order_tracking(model, info, speed_range_rpm):
     if not isinstance(model, OrderTracked):
         return
     if revs < model.revolutions:
-        import warnings
         warnings.warn(f"model.revolutions={model.revolutions}: a window of {info['samples']} "
                       f"samples covers only {revs:.2f} revolutions at the slowest speed "
                       f"({float(speed_range_rpm[0]):g} rpm); the rest is padded", UserWarning,
