@@ -347,8 +347,7 @@ def clip_lines(y, teeth: int, factor: float = LINE_CLIP, band: float | None = No
     mag = spec.abs()
     order = torch.arange(mag.shape[-1], device=y.device)
     present = order % int(teeth) != 0
-    read = present & (order <= band * (mag.shape[-1] - 1))
-    median = mag[..., read].median(dim=-1, keepdim=True).values
+    median = _median_in_band(mag, teeth, band)
     limit = factor * median
     scale = torch.where(present & (mag > limit), limit / torch.clamp(mag, min=1e-30),
                         torch.ones_like(mag))
@@ -360,6 +359,14 @@ def clip_lines(y, teeth: int, factor: float = LINE_CLIP, band: float | None = No
 #: raw and the grid's Nyquist rates) while the raw Nyquist rate is at least 0.5 of the grid's
 #: (seed_dynamics at 40 points per mesh and 20 kHz: up to 2300 rpm; 1150 at 10 kHz)
 NOISE_FLOOR_BAND = 0.4
+
+
+def _median_in_band(mag, teeth: int, band: float):
+    """Median (batch, c, 1) of spectral magnitudes ``mag`` over the orders that are not
+    multiples of ``teeth`` in the lowest ``band`` of the orders (the tracking's pass band)."""
+    order = torch.arange(mag.shape[-1], device=mag.device)
+    kept = (order % int(teeth) != 0) & (order <= band * (mag.shape[-1] - 1))
+    return mag[..., kept].median(dim=-1, keepdim=True).values
 
 
 def noise_floor(y, teeth: int, band: float = NOISE_FLOOR_BAND):
@@ -381,10 +388,7 @@ def noise_floor(y, teeth: int, band: float = NOISE_FLOOR_BAND):
     """
     n = y.shape[-1]
     mag = torch.fft.rfft(y, dim=-1).abs()
-    order = torch.arange(mag.shape[-1], device=y.device)
-    kept = (order % int(teeth) != 0) & (order <= band * (mag.shape[-1] - 1))
-    median = mag[..., kept].median(dim=-1, keepdim=True).values
-    return median / math.sqrt(n * math.log(2.0))
+    return _median_in_band(mag, teeth, band) / math.sqrt(n * math.log(2.0))
 
 
 def minus_mesh_average(y, samples_per_mesh: int):
