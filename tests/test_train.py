@@ -864,6 +864,51 @@ def test_the_centred_view_puts_the_strongest_burst_in_its_middle_wherever_it_is(
         centre_on_event(z, energy, spm, 2000)
 
 
+def test_the_twice_integrated_residual_is_a_displacement_in_noise_units():
+    # a periodic signal of orders 4 to 300 of a 26-tooth revolution: its second difference over
+    # the mesh angle gives it back (closed form of -(z / k)^2 per order); a run-out line at
+    # order 1 gets no more than order 3's weight; the channel is the clipped residual twice
+    # integrated in units of the residual's noise floor
+    from train.models import (SynchronousAverages, clip_lines, integrate_twice,
+                              minus_mesh_average, noise_floor)
+    rng = np.random.default_rng(3)
+    n, teeth = 26 * 40, 26
+    spec = np.zeros(n // 2 + 1, complex)
+    spec[4:301] = rng.normal(size=297) + 1j * rng.normal(size=297)
+    y = torch.from_numpy(np.fft.irfft(spec, n))[None, None]
+    z = integrate_twice(y, teeth)
+    step = 2 * np.pi * teeth / n                    # mesh angle per grid point
+    second = (torch.roll(z, -1, -1) - 2 * z + torch.roll(z, 1, -1)) / step ** 2
+    # the central difference of order k is (sin(pi k / n) / (pi k / n))^2 of the exact one
+    k = np.arange(n // 2 + 1)
+    exact = np.fft.irfft(spec * np.sinc(k / n) ** 2, n)
+    torch.testing.assert_close(second[0, 0], torch.from_numpy(exact), rtol=0, atol=1e-9)
+    angle = torch.arange(n, dtype=torch.float64) / n * 2 * np.pi
+    for order, weight in ((1, (26 / 3) ** 2), (3, (26 / 3) ** 2), (13, 4.0), (26, 1.0),
+                          (52, 0.25)):
+        out = integrate_twice(torch.cos(order * angle)[None, None], teeth)
+        torch.testing.assert_close(out[0, 0], -weight * torch.cos(order * angle))
+    assert float(integrate_twice(torch.ones(1, 1, n, dtype=torch.float64), teeth).abs().max()) \
+        < 1e-12
+    inner = {"_target_": "train.models.WDCNN", "standardise": False, "width": 8}
+    m = SynchronousAverages(2, {"fault_type": 4}, inner, pinion_teeth=26, gear_teeth=31,
+                            pinion_revolutions=1, gear_revolutions=1, clipped_residual=True,
+                            noise_scaled_residual=True, displacement_residual=True)
+    tsa = torch.randn(2, 1, n, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    parts = m._with_residual(tsa)
+    assert parts.shape == (2, 5, n)
+    r = minus_mesh_average(tsa, 40)
+    torch.testing.assert_close(parts[:, 4:], integrate_twice(clip_lines(r, 26), 26)
+                               / (noise_floor(r, 26) + 1e-12))
+    m.eval()
+    with torch.no_grad():
+        out = m({"pinion": tsa.float(), "gear": torch.randn(2, 1, 31 * 40)})
+    assert out["fault_type"].shape == (2, 4)
+    from train.engine import _comparable_model
+    assert _comparable_model({"_target_": "x", "displacement_residual": False}) == {
+        "_target_": "x"}
+
+
 def test_the_centred_views_join_the_heads_and_are_checked():
     from train.engine import _comparable_model
     from train.models import SynchronousAverages

@@ -762,6 +762,7 @@ def _speed_range(path, windows=None) -> list:
 #: checkpoints did: a saved config without one reads as having it (resume, evaluation)
 LATER_MODEL_KEYS = {"padding": "zeros", "max_pinion_revolutions": None,
                     "max_gear_revolutions": None, "noise_scaled_residual": False,
+                    "displacement_residual": False,
                     "centred_view_meshes": None, "centred_view_width": 32,
                     "centred_view_features": 128}
 #: model keys that only the evaluation reads: they may change on resume

@@ -10,7 +10,8 @@ from torch import nn
 
 __all__ = ["WDCNN", "ResNet1D", "SpectrumCNN", "OrderTracked", "SynchronousAverages",
            "MultiHead", "CentredView", "standardise", "order_track", "minus_mesh_average",
-           "whiten", "clip_lines", "noise_floor", "mesh_smoothed", "centre_on_event"]
+           "whiten", "clip_lines", "noise_floor", "integrate_twice", "mesh_smoothed",
+           "centre_on_event"]
 
 
 def standardise(x, eps: float = 1e-8):
@@ -391,6 +392,34 @@ def noise_floor(y, teeth: int, band: float = NOISE_FLOOR_BAND):
     return _median_in_band(mag, teeth, band) / math.sqrt(n * math.log(2.0))
 
 
+#: :func:`integrate_twice` holds its weighting below this shaft order (a run-out line at order
+#: 1 is not raised above what order 3 gets)
+INTEGRATION_LOWEST_ORDER = 3.0
+
+
+def integrate_twice(y, teeth: int, lowest_order: float = INTEGRATION_LOWEST_ORDER):
+    """Periodic angle-domain signals (batch, c, n), one revolution of a ``teeth``-tooth gear,
+    integrated twice over the angle: every Fourier coefficient of shaft order k multiplied by
+    -(teeth / k)^2, so the mesh order keeps its magnitude and the orders below it are raised
+    as acceleration turns into displacement (below ``lowest_order`` the weight of that order
+    is kept; the mean is set to zero). Above ``lowest_order`` the result's second derivative
+    over the mesh angle (``teeth`` times the shaft angle) is ``y``.
+
+    An acceleration weighs a fault's spectrum by the square of the frequency. A crack lowers
+    its tooth's stiffness over the whole of the tooth's contact, about a contact ratio of mesh
+    periods: a slow change whose orders lie below the mesh order. A spall changes it only while
+    the contact line crosses the spall, at its edges abruptly: broadband. Beside a spall on
+    the same tooth, the crack is the slow part of one burst, and twice integrated it stands
+    out of the spall's edges instead of under them.
+    """
+    n = y.shape[-1]
+    spec = torch.fft.rfft(y, dim=-1)
+    order = torch.arange(spec.shape[-1], device=y.device, dtype=y.dtype)
+    weight = -(float(teeth) / order.clamp(min=float(lowest_order))) ** 2
+    weight[0] = 0.0
+    return torch.fft.irfft(spec * weight, n=n, dim=-1)
+
+
 def minus_mesh_average(y, samples_per_mesh: int):
     """Angle-domain signals (batch, c, n) minus their tooth-mesh synchronous average: the mean
     over the ``n / samples_per_mesh`` mesh periods, tiled back (the regular meshing signal
@@ -603,7 +632,10 @@ class SynchronousAverages(nn.Module):
     ``noise_scaled_residual`` adds the line-clipped residual in units of its noise floor
     (:func:`noise_floor`): there a fault's height is its detectability against the noise left
     in the average, whatever the window's SNR, where in units of the window's RMS the same
-    fault sits over a noise floor that moves with the SNR.
+    fault sits over a noise floor that moves with the SNR. ``displacement_residual`` adds the
+    line-clipped residual integrated twice over the angle (:func:`integrate_twice`), in the
+    same units: the slow part of a tooth's burst (a crack's) raised against its edges (a
+    spall's).
 
     In training (``module.train()``) each average is turned by a random angle, the pinion's
     and the gear's independently (``random_turn=True``): where a window starts on either shaft
@@ -639,7 +671,8 @@ class SynchronousAverages(nn.Module):
                  clipped_residual: bool = False, line_clip: float = LINE_CLIP,
                  factorised_fault_type: bool = False, eval_turns: int = 1,
                  max_pinion_revolutions=None, max_gear_revolutions=None,
-                 noise_scaled_residual: bool = False, centred_view_meshes=None,
+                 noise_scaled_residual: bool = False, displacement_residual: bool = False,
+                 centred_view_meshes=None,
                  centred_view_width: int = 32, centred_view_features: int = 128):
         super().__init__()
         from hydra.utils import instantiate
@@ -648,6 +681,7 @@ class SynchronousAverages(nn.Module):
         self.whitened_residual = bool(whitened_residual)
         self.clipped_residual = bool(clipped_residual)
         self.noise_scaled_residual = bool(noise_scaled_residual)
+        self.displacement_residual = bool(displacement_residual)
         if not float(line_clip) > 1.0:
             raise ValueError(f"line_clip must be > 1 (times the median order magnitude), "
                              f"got {line_clip}")
@@ -690,8 +724,8 @@ class SynchronousAverages(nn.Module):
                                      else int(max_gear_revolutions))
         self.interpolation, self.lanczos_taps, self.cutoff = (interpolation, int(lanczos_taps),
                                                               float(cutoff))
-        c = (2 + self.whitened_residual + self.clipped_residual
-             + self.noise_scaled_residual) * (in_channels - 1)
+        c = (2 + self.whitened_residual + self.clipped_residual + self.noise_scaled_residual
+             + self.displacement_residual) * (in_channels - 1)
         self.pinion_features = instantiate(inner, in_channels=c, classes=classes).features
         self.gear_features = instantiate(inner, in_channels=c, classes=classes).features
         n = (_probe_width(self.pinion_features, c, self.pinion_period)
@@ -791,12 +825,16 @@ class SynchronousAverages(nn.Module):
         if self.whitened_residual:
             parts.append(whiten(r))
         teeth = tsa.shape[-1] // self.samples_per_mesh
-        if self.clipped_residual or self.noise_scaled_residual:
+        if self.clipped_residual or self.noise_scaled_residual or self.displacement_residual:
             clipped = clip_lines(r, teeth, self.line_clip)
         if self.clipped_residual:
             parts.append(clipped)
+        if self.noise_scaled_residual or self.displacement_residual:
+            floor = noise_floor(r, teeth) + 1e-12
         if self.noise_scaled_residual:
-            parts.append(clipped / (noise_floor(r, teeth) + 1e-12))
+            parts.append(clipped / floor)
+        if self.displacement_residual:
+            parts.append(integrate_twice(clipped, teeth) / floor)
         return torch.cat(parts, dim=1)
 
     def _track(self, x, angle_channel=None):
@@ -824,7 +862,8 @@ class SynchronousAverages(nn.Module):
         each average followed by its residual (and, with ``whitened_residual``, the whitened
         residual, with ``clipped_residual`` the residual with its lines clipped, with
         ``noise_scaled_residual`` the clipped residual in units of its noise floor
-        (:func:`noise_floor`): k = 2 to 5),
+        (:func:`noise_floor`), with ``displacement_residual`` that twice integrated
+        (:func:`integrate_twice`): k = 2 to 6),
         in units of the window's RMS."""
         if self.variable_revolutions:  # the mean and RMS over the points inside the window
             z = self.from_front_end(self.front_end(x))
