@@ -79,18 +79,27 @@ def sainsot_coefficients(gear: Gear, *, warn: bool = True, root_factor: float = 
     """
     theta = gear.root_half_angle * root_factor
     h_f = gear.root_radius / gear.bore_radius if gear.bore_radius > 0 else math.inf
+    lo, h_f_max = SAINSOT_RANGE["h_f"]
+    hi = h_f_max
     if warn:
-        lo, hi = SAINSOT_RANGE["h_f"]
-        if not lo <= h_f <= hi:
-            warnings.warn(f"gear body: h_f = root_radius / bore_radius = {h_f:.3g} lies outside "
-                          f"the range [{lo}, {hi}] of Sainsot et al. (2004)'s fit; the body "
-                          "stiffness is extrapolated", ValidityWarning, stacklevel=3)
+        if h_f > hi:
+            warnings.warn(f"gear body: h_f = root_radius / bore_radius = {h_f:.3g} lies above "
+                          f"the range [{lo}, {hi}] of Sainsot et al. (2004)'s fit; the body is "
+                          f"taken at h_f = {hi} (a bore that small no longer changes the "
+                          "deformation at the root)", ValidityWarning, stacklevel=3)
+        elif h_f < lo:
+            warnings.warn(f"gear body: h_f = root_radius / bore_radius = {h_f:.3g} lies below "
+                          f"the range [{lo}, {hi}] of Sainsot et al. (2004)'s fit (a thin rim); "
+                          "the body stiffness is extrapolated", ValidityWarning, stacklevel=3)
         lo, hi = SAINSOT_RANGE["theta_f"]
         if not lo <= theta <= hi:
             warnings.warn(f"gear body: root half angle theta_f = {theta:.4g} rad lies outside the "
                           f"range [{lo}, {hi}] rad of Sainsot et al. (2004)'s fit; the body "
                           "stiffness is extrapolated", ValidityWarning, stacklevel=3)
-    h_f = min(h_f, 1e3)
+    # The fit is a quadratic in h_f: extrapolated to a solid gear (h_f -> inf) its P* grows
+    # without bound (a 25 N/m body at h_f = 1e3). The foundation deformation is local to the
+    # root, so a bore smaller than r_f / 7 is taken as one of r_f / 7 (docs/stiffness.md).
+    h_f = min(h_f, h_f_max)
     out = {}
     for key, (a, b, c, d, e, f) in SAINSOT_COEFFICIENTS.items():
         out[key] = a / theta ** 2 + b * h_f ** 2 + c * h_f / theta + d / theta + e * h_f + f
@@ -258,8 +267,11 @@ class BodyCouplingModel:
             Contact roll angles on the two teeth (rad).
         teeth_apart : int
             Signed tooth spacing (x_receiver - x_source) / pitch, x along the tangential load:
-            positive when the *receiver* lies ahead of the source (on the pinion the receiver
-            entered contact earlier, on the driven gear later). The FEM cross-check
+            positive when the *receiver* lies ahead of the source along the load. On the pinion
+            x runs against the rotation, so there the receiver entered contact later; on the
+            driven gear x runs with the rotation, so there it entered earlier
+            (:func:`gearsim.mesh` passes ``j - i`` and ``i - j`` for the slots ``i`` and ``j``,
+            slot k having entered k mesh cycles earlier). The FEM cross-check
             (``docs/fem.md``) confirms this sign: swapped, the coupling is 13 % further from it.
         """
         offset = teeth_apart * self.gear.tooth_angle * self.gear.root_radius

@@ -103,7 +103,10 @@ class Operating:
     Parameters
     ----------
     speed_rpm : float
-        Mean pinion (input) speed (rpm), > 0.
+        Nominal pinion (input) speed Omega_0 (rpm), > 0: the mean speed over the pinion angle.
+        With a speed fluctuation the mean over time is lower, by the factor sqrt(1 - a^2) for
+        one term of amplitude a (the time per revolution is the mean of 1 / Omega over the
+        angle): 0.9999875 for the rig domain's a <= 0.005.
     load_torque : float
         Mean load torque on the gear (output) (N·m), > 0.
     speed_fluctuation : sequence of (order, amplitude, phase)
@@ -729,7 +732,8 @@ class SimulationResult:
     displacement, velocity, acceleration : ndarray (n, 6) or None
         DOF x_p, y_p, theta_p, x_g, y_g, theta_g (m, rad and their derivatives).
     bearing_force : ndarray (n, 4) or None
-        Support forces on pinion x, y and gear x, y (N).
+        Forces that the pinion's and the gear's shafts put on their supports, x and y (N):
+        k x + c x' of each bearing (the support's force on the shaft is its negative).
     sample_rate : float
     operating : Operating
     pair : GearPair
@@ -917,8 +921,12 @@ def _param_vector(pair: GearPair, op: Operating, par: DynamicParameters, sample_
     a = pair.working_pressure_angle
     m_e = equivalent_mass(pair)
     D = g.inertia * p.base_radius ** 2 + p.inertia * g.base_radius ** 2
-    c_q = (par.torsional_damping_pinion * p.base_radius ** 2 * g.inertia / (p.inertia * D)
-           + par.torsional_damping_gear * g.base_radius ** 2 * p.inertia / (g.inertia * D))
+    # the kernel solves m_e q'' = f0 - F - c_q q': the shaft dampers' torques -c theta' with
+    # theta_p' = (I_g r_bp / D) q' + ..., theta_g' = -(I_p r_bg / D) q' + ... give q'' a term
+    # -(c_p r_bp^2 I_g / (I_p D) + c_g r_bg^2 I_p / (I_g D)) q', so c_q is m_e = I_p I_g / D
+    # times that
+    c_q = (par.torsional_damping_pinion * (p.base_radius * g.inertia / D) ** 2
+           + par.torsional_damping_gear * (g.base_radius * p.inertia / D) ** 2)
     J_eq = p.inertia + g.inertia * (p.base_radius / g.base_radius) ** 2
     v = np.zeros(N_FIXED)
     vals = dict(m_p=p.mass, m_g=g.mass, m_e=m_e, kx_p=b[0, 0], ky_p=b[0, 1], kx_g=b[1, 0],

@@ -9,7 +9,8 @@ stiffness c_gamma_alpha (mean of the TVMS per unit face width) of spur gears::
     c_gamma_alpha = c' (0.75 eps_alpha + 0.25)
 
 with C1...C9 the standard's Table 3 constants, C_M = 0.8, C_R = 1 (solid gear blanks),
-C_B = [1 + 0.5 (1.2 - h_fP/m)] [1 - 0.02 (20° - alpha_n)] and E_steel = 206 GPa. The standard's
+C_B = 0.5 (C_B1 + C_B2), C_Bi = [1 + 0.5 (1.2 - h_fPi/m)] [1 - 0.02 (20° - alpha_n)] for the
+basic rack dedendum h_fPi of each gear, and E_steel = 206 GPa. The standard's
 load correction for F_t K_A / b < 100 N/mm, c' x ((F_t K_A / b) / 100)^0.25, is applied when a
 torque is given.
 """
@@ -52,8 +53,9 @@ def iso6336_stiffness(pair: GearPair, torque: float | None = None) -> dict:
     q = c1 + c2 / z1 + c3 / z2 + c4 * x1 + c5 * x1 / z1 + c6 * x2 + c7 * x2 / z2 + c8 * x1 ** 2 \
         + c9 * x2 ** 2
     c_th = 1.0 / q
-    c_b = (1 + 0.5 * (1.2 - p.dedendum_coefficient)) * (
-        1 - 0.02 * (20.0 - math.degrees(p.pressure_angle)))
+    # 9.3.2.5: the pair's basic rack factor is the mean of the two gears' C_B1 and C_B2
+    c_b = 0.5 * sum((1 + 0.5 * (1.2 - w.dedendum_coefficient))
+                    * (1 - 0.02 * (20.0 - math.degrees(w.pressure_angle))) for w in (p, g))
     e_mean = 2 * p.youngs_modulus * g.youngs_modulus / (p.youngs_modulus + g.youngs_modulus)
     c_single = c_th * THEORETICAL_CORRECTION * 1.0 * c_b * (e_mean / STEEL_MODULUS)
     width = contact_width(pair)

@@ -376,6 +376,8 @@ def fm0(tsa, teeth: int, harmonics: int | None = None):
     """FM0 = peak-to-peak of the TSA / sum of the mesh-harmonic amplitudes (Stewart 1977)."""
     tsa, teeth = _check_tsa(tsa, teeth)
     spec = np.abs(np.fft.rfft(tsa)) * 2 / tsa.size
+    if tsa.size % 2 == 0:  # the Nyquist order's bin holds the whole amplitude, not half of it
+        spec[-1] /= 2
     k = np.arange(teeth, spec.size, teeth)
     if harmonics is not None:
         k = k[:harmonics]

@@ -21,8 +21,19 @@ def test_sainsot_polynomials_by_hand(validation_pair):
 
 def test_sainsot_warns_outside_its_fitted_range():
     g = make_gear(teeth=30, bore_radius=0.004)  # h_f = 41.25/4 > 7
-    with pytest.warns(ValidityWarning, match="h_f"):
-        sainsot_coefficients(g)
+    with pytest.warns(ValidityWarning, match="h_f .* taken at h_f = 7"):
+        small = sainsot_coefficients(g)
+    # a bore below r_f / 7 is taken as r_f / 7: the fit's quadratic in h_f, extrapolated to a
+    # solid gear, gave P* = 1.9e5 (a body of 25 N/m)
+    at_edge = sainsot_coefficients(make_gear(teeth=30, bore_radius=g.root_radius / 7.0))
+    with pytest.warns(ValidityWarning, match="bore_radius = inf"):
+        solid = sainsot_coefficients(make_gear(teeth=30, bore_radius=0.0))
+    for key in "LMPQ":
+        assert small[key] == pytest.approx(at_edge[key], rel=1e-12)
+        assert solid[key] == pytest.approx(at_edge[key], rel=1e-12)
+    assert 1.0 < at_edge["P"] < 20.0
+    with pytest.warns(ValidityWarning, match="below the range"):
+        sainsot_coefficients(make_gear(teeth=30, bore_radius=0.035))  # h_f = 1.18: a thin rim
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         sainsot_coefficients(make_gear(teeth=30, bore_radius=0.015))
@@ -66,6 +77,6 @@ def test_coupling_is_symmetric_and_decays(dynamics_pair):
     c21 = model.coupling_compliance(r2, r1, -1)
     assert c12 == pytest.approx(c21, rel=1e-9)
     assert 0 < c12 < model.self_compliance(r1)
-    # coupling weakens with the tooth spacing
-    near = abs(model.coupling_compliance(r1, r2, 1) - model.coupling_compliance(r1, r2, 3))
-    assert near > 0
+    # coupling weakens with the tooth spacing (2.46e-10, 1.79e-10, 1.36e-10 m/N)
+    c1, c2, c3 = (float(model.coupling_compliance(r1, r2, k)) for k in (1, 2, 3))
+    assert c1 > c2 > c3 > 0

@@ -95,6 +95,53 @@ def test_reduced_model_keeps_the_six_dof_frequencies(pair):
     assert np.allclose(K, K.T) and np.all(np.diag(M) > 0)
 
 
+def test_torsional_damping_decays_the_modes_as_the_six_dof_model_does(pair):
+    # shaft dampers only (no bearing or mesh damping): the kernel's linear operator has the
+    # damped oscillating modes of M x'' + C x' + K x = 0 with C = diag(0, 0, c_p, 0, 0, c_g)
+    # (the fastest decay 242 1/s here; with c_q taken as the coefficient of q' in q'' instead of
+    # m_e times it, 1 / m_e = 1.76 times too much damping, the decays were off by up to 76 %)
+    k = 4.0e8
+    undamped = pair.replace(
+        pinion=pair.pinion.replace(bearing_damping_x=0.0, bearing_damping_y=0.0),
+        gear=pair.gear.replace(bearing_damping_x=0.0, bearing_damping_y=0.0))
+    c_p, c_g = 2.0, 1.0
+    par = DynamicParameters(mesh_damping_ratio=0.0, contact_loss=False,
+                            torsional_damping_pinion=c_p, torsional_damping_gear=c_g)
+    op = Operating()
+    c = _param_vector(undamped, op, par, FS)
+    deriv, _ = _kernel()
+    nh = 3
+    hk, hc, hinv = np.ones(nh), np.zeros(nh), np.zeros(nh)
+    n = 11 + 2 * nh + 4
+    s0 = np.zeros(n)
+    s0[4] = 1e-6
+    omega = op.speed_rpm * 2 * math.pi / 60
+    f0 = np.empty(n)
+    deriv(s0, k, 0.0, omega, 1.0 / omega, 0.0, 30.0, 0.0, 0.0, c, f0, nh, hk, hc, hinv)
+    J = np.empty((10, 10))
+    for i in range(10):
+        s1 = s0.copy()
+        s1[i] += 1e-9
+        f1 = np.empty(n)
+        deriv(s1, k, 0.0, omega, 1.0 / omega, 0.0, 30.0, 0.0, 0.0, c, f1, nh, hk, hc, hinv)
+        J[:, i] = (f1[:10] - f0[:10]) / 1e-9 * omega
+    M, K = linear_matrices(undamped, k)
+    C = np.diag([0.0, 0.0, c_p, 0.0, 0.0, c_g])
+    A = np.block([[np.zeros((6, 6)), np.eye(6)],
+                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+
+    def oscillating(lam):
+        lam = lam[lam.imag > 1.0]
+        return lam[np.argsort(lam.imag)]
+
+    kernel, full = oscillating(np.linalg.eigvals(J)), oscillating(np.linalg.eigvals(A))
+    assert kernel.size == full.size == 5
+    decays = -full.real
+    assert decays.max() > 100.0          # the torsional mode is damped
+    np.testing.assert_allclose(-kernel.real, decays, rtol=2e-3, atol=0.5)
+    np.testing.assert_allclose(kernel.imag, full.imag, rtol=1e-3)
+
+
 def test_table7_frequencies_for_a_pinion_fault(pinion_fault):
     f, a = pinion_fault.spectrum(zero_pad=4)
     fm = 1000 / 60 * 26

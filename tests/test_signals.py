@@ -122,6 +122,9 @@ def test_gear_indicators_on_a_synthetic_tsa():
     spec = np.abs(np.fft.rfft(healthy)) * 2 / n
     expected = np.ptp(healthy) / spec[teeth::teeth].sum()
     assert sg.fm0(healthy, teeth) == pytest.approx(expected)
+    # a mesh harmonic at the Nyquist order counts once: (-1)^j has peak-to-peak 2 and one
+    # harmonic of amplitude 1 (teeth 32 on 64 points), so FM0 = 2
+    assert sg.fm0((-1.0) ** np.arange(64), 32) == pytest.approx(2.0, rel=1e-12)
     # the difference signal of a healthy gear is the Gaussian noise: FM4 ~ 3, M6A ~ 15
     assert sg.fm4(healthy, teeth) == pytest.approx(3.0, abs=0.4)
     assert sg.m6a(healthy, teeth) == pytest.approx(15.0, rel=0.3)

@@ -17,6 +17,15 @@ def test_iso6336_single_stiffness_by_hand(validation_pair):
         0.8 * 0.975 / q * (0.75 * validation_pair.contact_ratio + 0.25), rel=1e-12)
 
 
+def test_iso6336_basic_rack_factor_is_the_mean_of_the_two_gears(validation_pair):
+    # 9.3.2.5: C_B = 0.5 (C_B1 + C_B2); dedenda 1.25 m and 1.6 m give 0.975 and 0.8, so 0.8875
+    # whichever gear is the pinion
+    deep = validation_pair.gear.replace(dedendum_coefficient=1.6)
+    for pair in (validation_pair.replace(gear=deep),
+                 validation_pair.replace(pinion=deep, gear=validation_pair.pinion)):
+        assert iso6336_stiffness(pair)["C_B"] == pytest.approx(0.8875, rel=1e-12)
+
+
 def test_improved_model_against_the_thesis_fem(validation_pair):
     # The thesis's FEM gives 3.38e8 / 2.15e8 N/m (max / min). Our improved body model is built
     # from published closed forms only (see docs/stiffness.md); it lands within 6 %. A regression
