@@ -868,9 +868,9 @@ def test_the_twice_integrated_residual_is_a_displacement_in_noise_units():
     # a periodic signal of orders 4 to 300 of a 26-tooth revolution: its second difference over
     # the mesh angle gives it back (closed form of -(z / k)^2 per order); a run-out line at
     # order 1 gets no more than order 3's weight; the channel is the clipped residual twice
-    # integrated in units of the residual's noise floor
+    # integrated, in units of its RMS
     from train.models import (SynchronousAverages, clip_lines, integrate_twice,
-                              minus_mesh_average, noise_floor)
+                              minus_mesh_average, noise_floor, standardise)
     rng = np.random.default_rng(3)
     n, teeth = 26 * 40, 26
     spec = np.zeros(n // 2 + 1, complex)
@@ -898,8 +898,8 @@ def test_the_twice_integrated_residual_is_a_displacement_in_noise_units():
     parts = m._with_residual(tsa)
     assert parts.shape == (2, 5, n)
     r = minus_mesh_average(tsa, 40)
-    torch.testing.assert_close(parts[:, 4:], integrate_twice(clip_lines(r, 26), 26)
-                               / (noise_floor(r, 26) + 1e-12))
+    torch.testing.assert_close(parts[:, 4:], standardise(integrate_twice(clip_lines(r, 26), 26)))
+    torch.testing.assert_close(parts[:, 3:4], clip_lines(r, 26) / (noise_floor(r, 26) + 1e-12))
     m.eval()
     with torch.no_grad():
         out = m({"pinion": tsa.float(), "gear": torch.randn(2, 1, 31 * 40)})

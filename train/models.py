@@ -633,8 +633,9 @@ class SynchronousAverages(nn.Module):
     (:func:`noise_floor`): there a fault's height is its detectability against the noise left
     in the average, whatever the window's SNR, where in units of the window's RMS the same
     fault sits over a noise floor that moves with the SNR. ``displacement_residual`` adds the
-    line-clipped residual integrated twice over the angle (:func:`integrate_twice`), in the
-    same units: the slow part of a tooth's burst (a crack's) raised against its edges (a
+    line-clipped residual integrated twice over the angle (:func:`integrate_twice`), in units
+    of its own RMS (its low orders, raised up to 75-fold, would otherwise outweigh every other
+    channel): the slow part of a tooth's burst (a crack's) raised against its edges (a
     spall's).
 
     In training (``module.train()``) each average is turned by a random angle, the pinion's
@@ -829,12 +830,10 @@ class SynchronousAverages(nn.Module):
             clipped = clip_lines(r, teeth, self.line_clip)
         if self.clipped_residual:
             parts.append(clipped)
-        if self.noise_scaled_residual or self.displacement_residual:
-            floor = noise_floor(r, teeth) + 1e-12
         if self.noise_scaled_residual:
-            parts.append(clipped / floor)
-        if self.displacement_residual:
-            parts.append(integrate_twice(clipped, teeth) / floor)
+            parts.append(clipped / (noise_floor(r, teeth) + 1e-12))
+        if self.displacement_residual:  # dominated by its low orders: in units of its RMS
+            parts.append(standardise(integrate_twice(clipped, teeth)))
         return torch.cat(parts, dim=1)
 
     def _track(self, x, angle_channel=None):
