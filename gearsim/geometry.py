@@ -277,6 +277,12 @@ class GearPair:
                     f"center_distance must exceed the sum of base radii "
                     f"{self.pinion.base_radius + self.gear.base_radius:.6g} m, got {a!r}")
             object.__setattr__(self, "center_distance", a)
+            tight = (self.pinion.base_radius + self.gear.base_radius) / math.cos(
+                self._zero_backlash_pressure_angle)
+            if a < tight * (1.0 - 1e-9):
+                raise ParameterError(
+                    f"center_distance must be >= the zero-backlash centre distance {tight:.6g} m "
+                    f"of these teeth and profile shifts (closer, the teeth overlap), got {a!r}")
         if self.start_of_contact <= 0.0:
             raise ParameterError(
                 "the gear tip reaches below the pinion base circle (interference): "
@@ -286,6 +292,18 @@ class GearPair:
                 "the pinion tip reaches below the gear base circle (interference): end of "
                 f"active contact at {self.end_of_contact:.6g} m from T1, beyond the line of "
                 f"action's {self.line_of_action_length:.6g} m")
+        for tip, root in (("pinion", "gear"), ("gear", "pinion")):
+            clearance = (self.operating_center_distance - getattr(self, tip).addendum_radius
+                         - getattr(self, root).root_radius)
+            if clearance < 0.0:
+                raise ParameterError(
+                    f"the {tip} tip reaches {-clearance:.6g} m into the {root} root circle "
+                    f"(tip clearance = centre distance - {tip} addendum radius - {root} root "
+                    f"radius must be >= 0): reduce the {tip}'s addendum_coefficient or increase "
+                    f"the {root}'s dedendum_coefficient")
+        # with the tips clear of the roots, contact starts at least a - r_a (triangle
+        # inequality) >= r_f from each centre, and with the checks above above the base
+        # circles: on the involute
         if self.contact_ratio < 1.0:
             raise ParameterError(
                 f"contact ratio must be >= 1 for continuous meshing, got {self.contact_ratio:.4f}")
@@ -297,6 +315,13 @@ class GearPair:
         p, g = self.pinion, self.gear
         if self.center_distance is not None:
             return math.acos((p.base_radius + g.base_radius) / self.center_distance)
+        return self._zero_backlash_pressure_angle
+
+    @cached_property
+    def _zero_backlash_pressure_angle(self) -> float:
+        """Working pressure angle at zero backlash, inv(a_w) = inv(a) + 2 tan(a) (x1 + x2) /
+        (z1 + z2) (rad)."""
+        p, g = self.pinion, self.gear
         target = float(involute(p.pressure_angle)) + 2 * math.tan(p.pressure_angle) * (
             p.profile_shift + g.profile_shift) / (p.teeth + g.teeth)
         a = p.pressure_angle

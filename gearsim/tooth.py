@@ -33,6 +33,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ._validation import ParameterError
 from .geometry import Gear
 
 __all__ = ["ToothCompliance", "load_angle", "tooth_compliance", "contact_point"]
@@ -121,6 +122,11 @@ def tooth_compliance(gear: Gear, roll, *, nodes: int = 24, width: float | None =
         Arrays of the same shape as ``roll``.
     """
     roll = np.asarray(roll, dtype=float)
+    if roll.size and float(roll.min()) < gear.involute_start_roll - 1e-12:
+        raise ParameterError(
+            f"roll must be >= {gear.involute_start_roll:.6g} rad, where the involute begins "
+            f"(the base or the root circle), got {float(roll.min()):.6g}: a contact below it "
+            "is interference")
     width = gear.face_width if width is None else width
     E = gear.youngs_modulus
     G = E / (2.0 * (1.0 + gear.poisson_ratio))

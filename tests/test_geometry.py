@@ -108,6 +108,26 @@ def test_interference_is_refused_on_either_gear():
         GearPair(short, long_)
 
 
+def test_overlapping_teeth_are_refused():
+    # a 1.5-module addendum against a 0.8-module dedendum (z = 60 both): the tip reaches 2.1 mm
+    # into the mating root circle and contact would begin below the involute (the energy
+    # integrals then ran backwards: negative compliances, a stiffness of 5.3e8 N/m)
+    long_tip = make_gear(teeth=60, addendum_coefficient=1.5, dedendum_coefficient=0.8)
+    with pytest.raises(ParameterError, match=r"pinion tip reaches 0.0021 m into the gear root "
+                                             r"circle .* addendum_coefficient"):
+        GearPair(long_tip, long_tip)
+    reach = make_gear(teeth=40)
+    pair_ok = GearPair(reach, reach)
+    for member in ("pinion", "gear"):  # on the involute whenever the tips clear the roots
+        assert pair_ok.start_of_active_profile(member) >= max(reach.base_radius,
+                                                              reach.root_radius)
+    # a centre distance closer than zero backlash
+    a0 = pair_ok.operating_center_distance
+    GearPair(reach, reach, center_distance=a0 + 1e-4)
+    with pytest.raises(ParameterError, match="center_distance must be >= the zero-backlash"):
+        GearPair(reach, reach, center_distance=a0 - 5e-4)
+
+
 def test_presets_and_unknown_preset():
     pair = gearsim.preset("seed_dynamics")
     assert (pair.pinion.teeth, pair.gear.teeth) == (26, 31)

@@ -88,3 +88,15 @@ def test_root_section_below_base_circle_adds_compliance():
                                                 0.5 * (y1 - y0) * ws, w, E, G)
     assert np.allclose(b2, straight, rtol=1e-12)
     assert np.all(tc.bending > b2)
+
+
+def test_a_contact_below_the_involute_is_refused():
+    # root above the base circle (z = 60): a roll below the involute's start ran the energy
+    # integrals backwards (negative bending and shear compliances)
+    from gearsim import ParameterError
+    g = make_gear(teeth=60)
+    assert g.involute_start_roll > 0
+    ok = tooth_compliance(g, g.involute_start_roll + 0.01)
+    assert ok.bending > 0 and ok.shear > 0
+    with pytest.raises(ParameterError, match="roll must be >= 0.2001"):
+        tooth_compliance(g, [g.involute_start_roll + 0.1, g.involute_start_roll - 0.01])
