@@ -8,9 +8,10 @@ from conftest import make_gear
 
 
 def active_rolls(gear, n=7):
-    """Roll angles from just above the base circle to the tip."""
+    """Roll angles from just above the start of the involute (the base or the root circle)
+    to the tip."""
     tip = math.sqrt((gear.addendum_radius / gear.base_radius) ** 2 - 1)
-    return np.linspace(0.25 * tip, tip, n)
+    return np.linspace(max(0.25 * tip, gear.involute_start_roll + 0.02), tip, n)
 
 
 def test_uniform_cantilever_closed_form():
