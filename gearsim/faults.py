@@ -155,7 +155,9 @@ class Spall:
         Depth of material removed, normal to the flank (m) (the thesis's h_s).
     offset : float
         Distance of the spall centre from the face-width mid-plane (m) (the thesis's p), positive
-        towards the back face.
+        towards the back face: the same axial direction on the pinion and on the gear, so
+        spalls on two teeth in contact with each other take the load off the union of the
+        contact line they cover.
     shape : {"rectangular", "elliptical"} or 2-D array
         Plan form. An array is a depth map over the spall's length x width box (rows along the
         height from the root side, columns across the face from the front), values in [0, 1]

@@ -439,7 +439,20 @@ class FaultyTooth:
         self._panel_cache = cached
         return out
 
-    def compliance(self, roll, nodes: int = 24, contact_gap: float = 0.0) -> dict:
+    def strip_contact(self, roll, contact_gap: float = 0.0) -> np.ndarray:
+        """Share of each strip's width in contact (n, slices, strips_per_slice) for contacts
+        at involute roll angles ``roll`` (1-D): 0 where a spall deeper than ``contact_gap``
+        (m) covers the strip at the contact height."""
+        roll = np.asarray(roll, dtype=float).ravel()
+        y_c, _ = contact_point(self.gear, roll)
+        depth_c, cover_c = self.spall_removal(y_c)
+        # depth_c is the covered-fraction-weighted depth; the spall floor's own depth decides
+        floor = np.divide(depth_c, cover_c, out=np.zeros_like(depth_c), where=cover_c > 0)
+        cover_c = np.where(floor > contact_gap, cover_c, 0.0)
+        return (1.0 - cover_c).reshape(roll.size, self.slices, self.strips_per_slice)
+
+    def compliance(self, roll, nodes: int = 24, contact_gap: float = 0.0,
+                   strip_contact=None) -> dict:
         """Per-slice compliances (m/N) for contacts at involute roll angles ``roll`` (1-D).
 
         The energy integrals from the root to each contact point are the cumulative moments of
@@ -448,6 +461,9 @@ class FaultyTooth:
         Returns a dict of arrays of shape (n, slices): ``bending``, ``shear``, ``axial``,
         ``torsion``; ``contact_fraction`` (share of the slice's width in contact) and
         ``contact_centre`` (m). Spalls shallower than ``contact_gap`` (m) keep their contact.
+        ``strip_contact`` (n, slices, strips_per_slice), when given, is the contact along the
+        line instead of this tooth's own (:meth:`strip_contact`): a mating tooth's spall
+        takes the load off the strips it covers on this tooth too.
         """
         g = self.gear
         roll = np.asarray(roll, dtype=float).ravel()
@@ -484,11 +500,12 @@ class FaultyTooth:
         # contact width and load centre at the contact height
         dz5 = np.diff(self.edges).reshape(S, m)
         z5 = self.centres.reshape(S, m)
-        depth_c, cover_c = self.spall_removal(y_c)
-        # depth_c is the covered-fraction-weighted depth; the spall floor's own depth decides
-        floor = np.divide(depth_c, cover_c, out=np.zeros_like(depth_c), where=cover_c > 0)
-        cover_c = np.where(floor > contact_gap, cover_c, 0.0)
-        contact = (1.0 - cover_c).reshape(n, S, m) * dz5
+        if strip_contact is None:
+            strip_contact = self.strip_contact(roll, contact_gap)
+        elif np.shape(strip_contact) != (n, S, m):
+            raise ValueError(f"strip_contact must have shape {(n, S, m)}, got "
+                             f"{np.shape(strip_contact)}")
+        contact = strip_contact * dz5
         contact_width = contact.sum(axis=-1)
         centre = np.where(contact_width > 0,
                           np.sum(contact * z5, axis=-1) / np.where(contact_width > 0,

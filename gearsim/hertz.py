@@ -51,14 +51,18 @@ def _mean_modulus(pair: GearPair) -> float:
     return 2.0 * e1 * e2 / (e1 + e2)
 
 
-def hertz_deflection(pair: GearPair, force):
+def hertz_deflection(pair: GearPair, force, width_share=1.0):
     """Palmgren approach delta_h (m) and its derivative d(delta_h)/dF (m/N) at ``force`` (N).
 
     ``force`` must be positive; zero force gives zero approach and an infinite derivative.
+    ``width_share`` (in (0, 1], broadcast with ``force``) is the share of the contact width
+    that carries the load, the loaded length of the law being ``width_share`` times the
+    common face width (a spall under the contact line shortens it).
     """
     force = np.asarray(force, dtype=float)
+    width = contact_width(pair) * np.maximum(np.asarray(width_share, dtype=float), 1e-12)
     scale = PALMGREN_COEFFICIENT / (_mean_modulus(pair) ** PALMGREN_FORCE_EXPONENT
-                                   * contact_width(pair) ** PALMGREN_WIDTH_EXPONENT)
+                                   * width ** PALMGREN_WIDTH_EXPONENT)
     f = np.maximum(force, 0.0)
     delta = scale * f ** PALMGREN_FORCE_EXPONENT
     with np.errstate(divide="ignore"):

@@ -318,7 +318,8 @@ def _faulty_pair_compliances(pair: GearPair, teeth, position, body: str, nodes: 
     ``teeth`` maps "pinion"/"gear" to a :class:`FaultyTooth` or None. Slices (width L/S) are
     independent tooth pairs in parallel; each is Hertz + both teeth + both bodies in series. The
     components returned are the energy-weighted sums over slices, sum_s (k_s/K)^2 C_c,s, which add
-    up to the pair's compliance 1/K exactly. Returns the components and the pair stiffness K.
+    up to the pair's compliance 1/K exactly. Returns the components, the pair stiffness K and
+    the share of the face width in contact (the load-dependent Hertz law's loaded length).
     Where a spall lies under the contact line, that part of the line carries no load unless the
     spall is shallower than ``contact_gap`` (m), the Hertzian approach under the load.
     """
@@ -328,6 +329,13 @@ def _faulty_pair_compliances(pair: GearPair, teeth, position, body: str, nodes: 
     per_slice = {}
     healthy = None
     contact = np.ones(position.shape + (S,))
+    # the contact line is one line across the face (z measured the same way on both gears):
+    # where either tooth's spall covers it, neither tooth carries load there
+    strips = {name: ft.strip_contact(roll[name], contact_gap) for name, ft in teeth.items()
+              if ft is not None and ft.spalls}
+    line = None
+    if len(strips) == 2:
+        line = np.minimum(strips["pinion"], strips["gear"])
     for name in MEMBERS:
         member = getattr(pair, name)
         ft = teeth.get(name)
@@ -339,7 +347,8 @@ def _faulty_pair_compliances(pair: GearPair, teeth, position, body: str, nodes: 
                                                      axis=-1)
             per_slice[f"{name}_torsion"] = np.zeros(position.shape + (S,))
             continue
-        fc = ft.compliance(roll[name], nodes=nodes, contact_gap=contact_gap)
+        fc = ft.compliance(roll[name], nodes=nodes, contact_gap=contact_gap,
+                           strip_contact=line if line is not None else strips.get(name))
         for c in TOOTH_COMPONENTS:
             per_slice[f"{name}_{c}"] = fc[c]
         contact = np.minimum(contact, fc["contact_fraction"])
@@ -357,7 +366,7 @@ def _faulty_pair_compliances(pair: GearPair, teeth, position, body: str, nodes: 
     weight = np.where(K[..., None] > 0, (k_slice / np.where(K > 0, K, 1.0)[..., None]) ** 2, 0.0)
     comps = {c: np.sum(weight * np.where(carrying, per_slice[c], 0.0), axis=-1)
              for c in COMPONENTS}
-    return comps, K
+    return comps, K, contact.mean(axis=-1)
 
 
 def _prepare_faults(pair: GearPair, faults, slices):
@@ -469,16 +478,30 @@ def _solve_linear(C, active):
     return np.linalg.solve(A, rhs[..., None])[..., 0] * active
 
 
-def _solve_load_dependent(pair, C, active, total_force, iterations=50):
-    """Pair forces and approach for the Palmgren Hertz law, by Newton's method (batched)."""
+def _solve_load_dependent(pair, C, active, total_force, width_share=None, iterations=50):
+    """Pair forces and approach for the Palmgren Hertz law, by Newton's method (batched).
+
+    ``width_share`` (n, K): the share of the face width in contact on each pair (a spall
+    under the contact line shortens it), 1 where None."""
+    carrying = active.any(axis=-1)
+    if not carrying.all():  # no pair carries load (spalls over the whole contact line):
+        forces = np.zeros(active.shape)           # no approach resists it, the stiffness is 0
+        delta = np.full(active.shape[0], np.inf)
+        if carrying.any():
+            forces[carrying], delta[carrying] = _solve_load_dependent(
+                pair, C[carrying], active[carrying], total_force,
+                None if width_share is None else width_share[carrying], iterations)
+        return forces, delta
     K = C.shape[-1]
     n = active.shape[0]
-    x = _solve_linear(C + np.eye(K) / hertz_stiffness_constant(pair), active)
+    share = np.ones(active.shape) if width_share is None else np.where(active, width_share, 1.0)
+    x = _solve_linear(C + np.eye(K) / hertz_stiffness_constant(pair)
+                      / np.maximum(share, 1e-12)[..., None], active)
     forces = total_force * x / x.sum(axis=-1, keepdims=True)
     delta = total_force / x.sum(axis=-1)
     eye = np.eye(K)
     for _ in range(iterations):
-        dh, slope = hertz_deflection(pair, np.where(active, forces, 1.0))
+        dh, slope = hertz_deflection(pair, np.where(active, forces, 1.0), share)
         resid = np.einsum("nij,nj->ni", C, forces) + dh - delta[:, None]
         resid = np.where(active, resid, forces)
         r_total = forces.sum(axis=-1) - total_force
@@ -603,6 +626,7 @@ def mesh_stiffness(pair: GearPair, faults: Sequence = (), body: str = "improved"
 
     # pairs with a faulty tooth: only those contacts are computed anew, once per distinct
     # (faulty teeth, position)
+    width_share = np.ones(active.shape)  # of the face width in contact, per pair
     if teeth:
         key_p = np.full(active.shape, -1)
         key_g = np.full(active.shape, -1)
@@ -617,7 +641,7 @@ def mesh_stiffness(pair: GearPair, faults: Sequence = (), body: str = "improved"
             which, pair_slices = _pair_teeth(
                 {"pinion": teeth.get(("pinion", kp)), "gear": teeth.get(("gear", kg))},
                 requested)
-            (fc, stiff), _, _ = _evaluate_unique(
+            (fc, stiff, in_contact), _, _ = _evaluate_unique(
                 position[sel], pair.base_pitch,
                 lambda pos: (_faulty_pair_compliances(pair, which, pos, body,
                                                       quadrature_nodes, pair_slices,
@@ -625,6 +649,7 @@ def mesh_stiffness(pair: GearPair, faults: Sequence = (), body: str = "improved"
                              None, None))
             for c in COMPONENTS:
                 comps[c][sel] = fc[c]
+            width_share[sel] = in_contact
             lost = np.zeros(active.shape, dtype=bool)
             lost[sel] = stiff <= 0  # a spall over the whole contact line: no load carried
             active &= ~lost
@@ -647,11 +672,13 @@ def mesh_stiffness(pair: GearPair, faults: Sequence = (), body: str = "improved"
     else:
         C_structure = C - np.eye(K) * np.where(active, comps["hertz"], 0.0)[..., None]
         total_force = torque / pair.pinion.base_radius
-        forces, delta = _solve_load_dependent(pair, C_structure, active, total_force)
+        forces, delta = _solve_load_dependent(pair, C_structure, active, total_force,
+                                              width_share)
         stiffness = total_force / delta
         share = forces / total_force
-        comps["hertz"] = np.where(active, hertz_deflection(pair, np.where(active, forces, 1.0))[0]
-                                  / np.where(active, forces, 1.0), np.nan)
+        comps["hertz"] = np.where(active, hertz_deflection(
+            pair, np.where(active, forces, 1.0), np.where(active, width_share, 1.0))[0]
+            / np.where(active, forces, 1.0), np.nan)
     return MeshStiffness(
         pair=pair, angle=angles, stiffness=stiffness, pair_stiffness=share * stiffness[:, None],
         load_sharing=share, in_contact=active,

@@ -380,3 +380,54 @@ def test_a_crack_running_out_through_the_flank_is_refused():
         with pytest.raises(ParameterError, match="runs out through the loaded flank"):
             tvms(p, [Crack("pinion", 0, depth=depth, angle=math.radians(angle))])
     tvms(p, [Crack("pinion", 0, depth=5e-3, angle=math.radians(10.0))])  # inside: accepted
+
+
+def test_spalls_on_two_mating_teeth_take_the_contact_line_they_cover_together(pair):
+    # pinion tooth 0 meets gear tooth 0; spalls over the front half of one and the back half
+    # of the other leave no contact where both lie under the line (the stiffness falls to 0
+    # in single contact), where the contact fractions' minimum kept half of the line (0.32 of
+    # the healthy peak); over the same half they remove that half once
+    L = pair.pinion.face_width
+    rp, rg = pair.pinion.pitch_radius, pair.gear.pitch_radius
+
+    def two(gear_offset):
+        return [Spall("pinion", 0, center=rp, length=3e-3, width=0.5 * L, depth=5e-4,
+                      offset=0.25 * L),
+                Spall("gear", 0, center=rg, length=3e-3, width=0.5 * L, depth=5e-4,
+                      offset=gear_offset)]
+
+    opposite, same = tvms(pair, two(-0.25 * L)), tvms(pair, two(0.25 * L))
+    peak = healthy_like(pair, same).max()
+    assert opposite.stiffness.min() == 0.0
+    assert 0.2 < same.stiffness.min() / peak < 0.5
+    # it falls to 0 only in the single contact of those two teeth, mesh cycle 0 of the
+    # hunting period's 806 (the pinion's tooth 0 enters contact at cycle 0)
+    cycle = opposite.angle / pair.mesh_angle
+    lost = opposite.stiffness == 0.0
+    assert lost.any() and np.all((cycle[lost] > 0.0) & (cycle[lost] < 1.0))
+    assert np.all(opposite.stiffness[cycle >= 1.7] > 0.2 * peak)
+
+
+def test_the_load_dependent_hertz_law_loads_only_the_line_left_by_a_spall(pair):
+    # a spall over half the face width under the contact line: the Palmgren approach of the
+    # pair at its force is that of half the width, 2^0.8 times the whole width's (it was the
+    # whole width's: the spall did not change the load-dependent Hertz term)
+    from gearsim.hertz import PALMGREN_WIDTH_EXPONENT, hertz_deflection
+    L = pair.pinion.face_width
+    s = spall(pair, length=3e-3, width=0.5 * L, offset=0.25 * L)
+    r = tvms(pair, [s], hertz="load_dependent", torque=30.0)
+    single = (r.in_contact.sum(axis=1) == 1) & np.any(r.pinion_tooth == 0, axis=1)
+    hertz = np.nanmax(np.where(r.in_contact, r.components["hertz"], np.nan), axis=1)
+    i = np.flatnonzero(single)[np.argmax(hertz[single])]
+    force = 30.0 / pair.pinion.base_radius       # one pair carries the whole load
+    whole = hertz_deflection(pair, force)[0] / force
+    assert hertz[i] / whole == pytest.approx(2.0 ** PALMGREN_WIDTH_EXPONENT, rel=2e-3)
+    assert hertz_deflection(pair, force, 0.5)[0] / force == pytest.approx(
+        whole * 2.0 ** PALMGREN_WIDTH_EXPONENT, rel=1e-12)
+    # and the stiffness loss follows the constant law's (0.39 and 0.40 of the peak; without
+    # the shortened line 0.43)
+    constant = tvms(pair, [s])
+    ratio_ld = r.stiffness.min() / healthy_like(pair, r, hertz="load_dependent",
+                                                  torque=30.0).max()
+    ratio_c = constant.stiffness.min() / healthy_like(pair, constant).max()
+    assert abs(ratio_ld - ratio_c) < 0.02
