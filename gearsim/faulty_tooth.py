@@ -286,12 +286,29 @@ class FaultyTooth:
         M = self.centres.size
         depth = np.zeros(y.shape + (M,))
         cover = np.zeros(y.shape + (M,))
-        rows = [s.rows(y - y_c) for y_c, s in self._spall_geo if isinstance(s.shape, str)]
-        if rows:  # the union of the spalls' extents across the face, the deeper one where
+        # (z_low, z_high, depth) at each height, extents on a last axis: one per analytic
+        # spall, one per cell of a depth map's row
+        los, his, ds = [], [], []
+        for y_c, s in self._spall_geo:
+            if isinstance(s.shape, str):
+                r = s.rows(y - y_c)
+                los.append(np.broadcast_to(r[0], y.shape)[..., None])
+                his.append(np.broadcast_to(r[1], y.shape)[..., None])
+                ds.append(np.broadcast_to(r[2], y.shape)[..., None])
+                continue
+            m = s.shape
+            n_rows, n_cols = m.shape
+            row = np.floor((y - y_c + 0.5 * s.length) / s.length * n_rows).astype(int)
+            in_rows = (row >= 0) & (row < n_rows)
+            d = np.where(in_rows[..., None], m[np.clip(row, 0, n_rows - 1)] * s.depth, 0.0)
+            z0 = s.offset - 0.5 * s.width + s.width * np.arange(n_cols) / n_cols
+            z0 = np.broadcast_to(z0, d.shape)
+            los.append(z0)
+            his.append(np.where(d > 0, z0 + s.width / n_cols, z0))  # an empty cell: no extent
+            ds.append(d)
+        if los:  # the union of the spalls' extents across the face, the deeper one where
             # they overlap: cut at every edge into disjoint pieces, each counted once
-            lo = np.stack([np.broadcast_to(r[0], y.shape) for r in rows], axis=-1)
-            hi = np.stack([np.broadcast_to(r[1], y.shape) for r in rows], axis=-1)
-            d = np.stack([np.broadcast_to(r[2], y.shape) for r in rows], axis=-1)
+            lo, hi, d = (np.concatenate(v, axis=-1) for v in (los, his, ds))
             cuts = np.sort(np.concatenate([lo, hi], axis=-1), axis=-1)    # (..., 2n)
             a, b = cuts[..., :-1], cuts[..., 1:]                            # pieces
             mid = 0.5 * (a + b)
@@ -301,32 +318,6 @@ class FaultyTooth:
             share = _strip_overlap(a, b, self.edges)                       # (..., 2n-1, M)
             depth = np.sum(share * piece_depth[..., None], axis=-2)
             cover = np.sum(share * piece_covered[..., None], axis=-2)
-        for y_c, s in self._spall_geo:
-            dy = y - y_c
-            if isinstance(s.shape, str):
-                continue  # in the union above
-            else:
-                m = s.shape
-                n_rows, n_cols = m.shape
-                half_h, half_w = 0.5 * s.length, 0.5 * s.width
-                row = np.floor((dy + half_h) / s.length * n_rows).astype(int)
-                in_rows = (row >= 0) & (row < n_rows)
-                row = np.clip(row, 0, n_rows - 1)
-                # cumulative depth and wetted width along the row at column edges
-                col_edges = s.offset - half_w + s.width * np.arange(n_cols + 1) / n_cols
-                cum_d = np.concatenate([np.zeros((n_rows, 1)),
-                                        np.cumsum(m, axis=1) * (s.width / n_cols)], axis=1)
-                cum_w = np.concatenate([np.zeros((n_rows, 1)),
-                                        np.cumsum(m > 0, axis=1) * (s.width / n_cols)], axis=1)
-                at_edges_d = np.stack([np.interp(self.edges, col_edges, cum_d[r])
-                                       for r in range(n_rows)])
-                at_edges_w = np.stack([np.interp(self.edges, col_edges, cum_w[r])
-                                       for r in range(n_rows)])
-                dz = np.diff(self.edges)
-                strip_d = np.diff(at_edges_d, axis=1) / dz * s.depth
-                strip_w = np.diff(at_edges_w, axis=1) / dz
-                depth = np.maximum(depth, np.where(in_rows[..., None], strip_d[row], 0.0))
-                cover = np.maximum(cover, np.where(in_rows[..., None], strip_w[row], 0.0))
         return depth, np.clip(cover, 0.0, 1.0)
 
     def crack_boundary(self, y):

@@ -431,3 +431,25 @@ def test_the_load_dependent_hertz_law_loads_only_the_line_left_by_a_spall(pair):
                                                   torque=30.0).max()
     ratio_c = constant.stiffness.min() / healthy_like(pair, constant).max()
     assert abs(ratio_ld - ratio_c) < 0.02
+
+
+def test_depth_maps_join_the_union_of_the_spalls_across_the_face(pair):
+    # the two halves of a depth map, or half a map beside a rectangle, remove what the whole
+    # map does (each strip took the larger of the two shares: 0.12 % off)
+    r = pair.pinion.pitch_radius
+    pattern = np.where(np.arange(12)[None, :] % 3 == 1, 0.5, 1.0) * np.ones((6, 1))
+    whole = Spall("pinion", 0, center=r, length=2e-3, width=6e-3, depth=3e-4, shape=pattern,
+                  offset=0.2e-3)
+    halves = [Spall("pinion", 0, center=r, length=2e-3, width=3e-3, depth=3e-4,
+                    shape=pattern[:, 6 * k:6 * k + 6], offset=0.2e-3 + (k - 0.5) * 3e-3)
+              for k in (0, 1)]
+    a, b = tvms(pair, [whole]).stiffness, tvms(pair, halves).stiffness
+    assert np.allclose(a, b, rtol=1e-12, atol=0)
+    full = Spall("pinion", 0, center=r, length=2e-3, width=6e-3, depth=3e-4,
+                 shape=np.ones((6, 12)), offset=0.2e-3)
+    mixed = [Spall("pinion", 0, center=r, length=2e-3, width=3e-3, depth=3e-4,
+                   shape=np.ones((6, 6)), offset=0.2e-3 - 1.5e-3),
+             Spall("pinion", 0, center=r, length=2e-3, width=3e-3, depth=3e-4,
+                   offset=0.2e-3 + 1.5e-3)]
+    assert np.allclose(tvms(pair, [full]).stiffness, tvms(pair, mixed).stiffness, rtol=1e-12,
+                       atol=0)
