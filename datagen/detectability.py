@@ -441,7 +441,14 @@ def main(argv=None) -> int:
     if a.plot:
         plot(d, a.plot)
     if a.json:
-        Path(a.json).write_text(json.dumps({"overrides": a.overrides, "rows": rows}, indent=1))
+        def finite(v):  # JSON has no NaN: a value that is not defined is null
+            if isinstance(v, dict):
+                return {k: finite(x) for k, x in v.items()}
+            if isinstance(v, list):
+                return [finite(x) for x in v]
+            return None if isinstance(v, float) and not math.isfinite(v) else v
+        Path(a.json).write_text(json.dumps({"overrides": a.overrides, "rows": finite(rows)},
+                                           indent=1, allow_nan=False))
     return 0
 
 

@@ -263,6 +263,21 @@ def _shard_valid(path: Path) -> bool:
         return False
 
 
+def _watch_parent(parent: int, interval: float = 0.5) -> None:
+    """Pool initializer: end this worker once its main process is gone. A main process killed
+    outright (SIGKILL, the out-of-memory killer) cannot stop its pool, and a forked worker
+    holds its own ends of the task pipes, so it would wait for the next task for ever; a shard
+    half written is a temporary file that the next run writes anew."""
+    import threading
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(interval)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
 def _worker(args):
     cfg_yaml, shard, parts = args
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles interruption
@@ -313,7 +328,8 @@ def map_shards_processes(cfg, todo, parts: Path, done) -> None:
     from concurrent.futures.process import BrokenProcessPool
     # not multiprocessing.Pool: a worker killed there (out of memory, a signal) loses its task
     # and the run waits for it for ever; here the pool breaks and the run says so
-    with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context(method)) as pool:
+    with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context(method),
+                             initializer=_watch_parent, initargs=(os.getpid(),)) as pool:
         futures = [pool.submit(_worker, (cfg_yaml, s, str(parts))) for s in todo]
         try:
             for future in as_completed(futures):

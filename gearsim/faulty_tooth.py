@@ -61,6 +61,12 @@ from .tooth import SHEAR_FACTOR, contact_point, load_angle
 
 __all__ = ["FaultyTooth", "flank_height", "flank_half_thickness", "crack_depth_limit"]
 
+STRIPS_WITH_CRACK = 40
+"""Strips across the face width, at least, when a crack's depth varies across it (the depth is
+taken at each strip's centre: a crack's lateral end is resolved to L/40, the default slice
+count's width; with fewer slices each slice holds several strips, so that a crack over part of
+one slice still weakens its section)."""
+
 STRIPS_WITH_SPALL = 32
 """Strips across the face width when a spall is present (edges resolved to L/32; the
 covered fraction of each strip is exact, so the stiffness differs from 256 strips by < 2e-5)."""
@@ -260,10 +266,15 @@ class FaultyTooth:
 
     @staticmethod
     def strips_needed(faults, slices: int) -> int:
-        """Strips per slice: enough to resolve spall edges when there are spalls."""
+        """Strips per slice: enough to resolve spall edges when there are spalls, and a crack
+        whose depth varies across the face in at least :data:`STRIPS_WITH_CRACK` strips."""
+        strips = 1
         if any(isinstance(f, Spall) and not f.is_null for f in faults):
-            return max(1, -(-STRIPS_WITH_SPALL // slices))
-        return 1
+            strips = max(strips, -(-STRIPS_WITH_SPALL // slices))
+        if any(isinstance(f, Crack) and not f.is_null and f.varies_across_face
+               for f in faults):
+            strips = max(strips, -(-STRIPS_WITH_CRACK // slices))
+        return strips
 
     # ------------------------------------------------------------------ fault regions
     def breakpoints(self) -> list[float]:

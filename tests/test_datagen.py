@@ -1,5 +1,6 @@
 import errno
 import json
+import math
 import os
 import re
 import signal
@@ -172,6 +173,28 @@ def _interruptible():
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
+def _children(pid):
+    """Process ids whose parent is ``pid`` (Linux /proc)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def _alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM])
 def test_interrupted_run_resumes_to_the_same_data(tmp_path, sig):
     subprocess.run(_cli(tmp_path, "ref.h5"), check=True, capture_output=True, cwd=ROOT)
@@ -182,9 +205,16 @@ def test_interrupted_run_resumes_to_the_same_data(tmp_path, sig):
     deadline = time.time() + 120
     while time.time() < deadline and not list(parts.glob("shard_*.sha256")):
         time.sleep(0.05)
+    workers = _children(proc.pid)
     proc.send_signal(sig)
     proc.wait(timeout=60)
     assert not (tmp_path / "d.h5").exists(), (proc.returncode, proc.stderr.read()[-3000:])
+    # no worker outlives its main process, even one killed outright (they waited for the next
+    # task for ever)
+    deadline = time.time() + 15
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert workers and not any(_alive(w) for w in workers), workers
     if sig == signal.SIGINT:
         assert proc.returncode == 130
         assert b"run the same command again to resume" in proc.stderr.read()
@@ -528,7 +558,11 @@ def test_detection_index_scales_with_snr_and_severity():
     assert np.all(large["severity"] == 3)
     assert np.median(large["d_prime"] / small["d_prime"]) > 2
     rows = summarise(large)
-    assert rows[-1]["windows"] == 12 and 0 <= rows[-1]["oracle_error"] < 0.5
+    # the equal-prior error of the matched filter, Phi(-d'/2) = erfc(d' / (2 sqrt 2)) / 2,
+    # averaged over every window of the "all" row
+    assert rows[-1]["windows"] == 12
+    assert rows[-1]["oracle_error"] == pytest.approx(np.mean(
+        [0.5 * math.erfc(v / (2 * math.sqrt(2))) for v in large["d_prime"]]), rel=1e-12)
     clean = _detectability("domain=clean")
     assert np.all(np.isinf(clean["d_prime"]))
 
@@ -681,8 +715,11 @@ def test_detectability_cli_reports_and_refuses_typos(tmp_path, capsys):
                  str(tmp_path / "d.png")]) == 0
     out = capsys.readouterr().out
     assert "| crack |" in out and (tmp_path / "d.png").stat().st_size > 0
-    rows = json.loads((tmp_path / "rows.json").read_text())["rows"]
+    def no_nan(constant):
+        raise AssertionError(f"{constant} is not JSON")
+    rows = json.loads((tmp_path / "rows.json").read_text(), parse_constant=no_nan)["rows"]
     assert rows[-1]["windows"] == 3
+    assert rows[-1]["median_signature_to_noise"] is None   # not defined for all rows together
     with pytest.raises(SystemExit) as e:
         main(["domian=rig"])
     assert e.value.code == 2 and "domian" in capsys.readouterr().err

@@ -123,10 +123,26 @@ def test_a_fault_does_not_change_with_the_faults_of_teeth_it_does_not_mesh_with(
 def test_slice_count_converges(pair):
     crack = Crack("pinion", 0, depth=2e-3, length=15e-3, front="parabolic")
     ref = tvms(pair, [crack], slices=160).stiffness
+    # every slice count resolves the crack's front in 40 strips or more (STRIPS_WITH_CRACK):
+    # what is left is the slices' independence (3.3e-3 in one slice, 1.8e-4 in 5), then the
+    # strips' resolution (below 1e-4 from 10 slices on: 4.3e-5, 3.9e-6, 1.3e-5)
     errors = [np.max(np.abs(tvms(pair, [crack], slices=n).stiffness / ref - 1))
-              for n in (5, 10, 20, 40)]
-    assert all(b < a for a, b in zip(errors, errors[1:]))
-    assert errors[-1] < 1e-3
+              for n in (1, 2, 5, 10, 20, 40)]
+    assert all(b < a for a, b in zip(errors[:4], errors[1:4]))
+    assert errors[0] < 5e-3 and max(errors[3:]) < 1e-4
+
+
+def test_a_crack_over_part_of_a_slice_still_weakens_it(pair):
+    # a half-face crack: its depth is read at each strip's centre and each slice holds enough
+    # strips, so one slice (the tooth as one plate) or a few give nearly what 40 do (one slice
+    # read the depth at the face's centre, outside the crack: no effect at all)
+    L = pair.pinion.face_width
+    crack = Crack("pinion", 0, depth=1.5e-3, length=0.5 * L)
+    ref = tvms(pair, [crack], slices=40).stiffness
+    h = healthy_like(pair, tvms(pair, [crack], slices=40))
+    assert ref.min() / h.max() < 0.7
+    for n in (1, 2, 3):
+        assert np.max(np.abs(tvms(pair, [crack], slices=n).stiffness / ref - 1)) < 5e-3
 
 
 def test_crack_into_the_body_lowers_the_body_stiffness(pair):

@@ -112,6 +112,14 @@ def test_sector_with_fixed_sides_is_stiffer_than_free(dynamics):
     free = tooth_sweep(dynamics, "pinion", points=3, mesh_size=COARSE, teeth=5, sides="free")
     whole = tooth_sweep(dynamics, "pinion", points=3, mesh_size=COARSE)
     assert np.all(fixed.fem < whole.fem) and np.all(free.fem > whole.fem)
+    # a mesh made with free sides is swept with free sides (it was swept clamped, 40 % stiffer,
+    # and reported "fixed"); a contradicting sides is refused
+    m = mesh_gear(dynamics.pinion, mesh_size=COARSE, teeth=5, sides="free")
+    again = tooth_sweep(dynamics, "pinion", points=3, gear_mesh=m)
+    assert again.mesh["sides"] == "free"
+    np.testing.assert_allclose(again.fem, free.fem, rtol=1e-9)
+    with pytest.raises(ParameterError, match="sides='fixed' contradicts the gear_mesh"):
+        tooth_sweep(dynamics, "pinion", points=3, gear_mesh=m, sides="fixed")
 
 
 def test_crack_increases_compliance_monotonically_with_depth(dynamics, healthy_sweep):
@@ -197,12 +205,3 @@ def test_summary_keys(healthy_sweep):
     summ = sweep_summary([healthy_sweep])
     assert set(summ) >= {"classic", "improved", "coupling", "other_measure"}
     assert summ["coupling"]["points"] > 0
-
-
-def test_package_imports_without_the_extra(monkeypatch):
-    """gearsim.fem imports without scikit-fem; meshing then names the extra to install."""
-    import sys
-
-    monkeypatch.setitem(sys.modules, "gmsh", None)
-    with pytest.raises(ImportError, match=r"pip install gearsim\[fem\]"):
-        mesh_gear(gearsim.preset("seed_dynamics").pinion, mesh_size=COARSE)

@@ -114,9 +114,20 @@ def test_tooth_indexing_over_the_hunting_period(dynamics_pair):
 
 
 def test_mesh_positions_are_half_open(dynamics_pair):
-    geo = mesh_positions(dynamics_pair, [0.0])
-    assert geo["position"][0, 0] == pytest.approx(dynamics_pair.start_of_contact)
+    # a pair is in contact from the start of contact A (included) to the end E (excluded):
+    # at the angle where slot 1 reaches E it has left, and slot 0 has just entered at A
+    pair = dynamics_pair
+    geo = mesh_positions(pair, [0.0])
+    assert geo["position"][0, 0] == pytest.approx(pair.start_of_contact)
     assert geo["in_contact"][0, 0]
+    ends = np.flatnonzero(np.abs(geo["position"][0] - pair.end_of_contact) < 1e-12)
+    assert ends.size == 0 or not geo["in_contact"][0, ends].any()
+    # the angle at which the pair that entered at angle 0 reaches E
+    leave = pair.path_of_contact / pair.pinion.base_radius
+    at, before = mesh_positions(pair, [leave]), mesh_positions(pair, [leave * (1 - 1e-9)])
+    slot = at["cycle"][0] == 0
+    assert not at["in_contact"][0, slot].any()
+    assert before["in_contact"][0, before["cycle"][0] == 0].all()
 
 
 def test_load_dependent_hertz(dynamics_pair):

@@ -26,14 +26,29 @@ def train_cfg(dataset, out, *overrides):
             "data.batch_size=8", "baseline=false", *overrides])
 
 
+def accuracy_is_the_confusion_trace(task):
+    """A task's accuracy is the share of its confusion matrix on the diagonal (no window left
+    out or counted twice)."""
+    c = np.asarray(task["confusion"])
+    assert c.sum() > 0
+    assert task["accuracy"] == pytest.approx(np.trace(c) / c.sum(), abs=1e-12)
+
+
 def test_train_writes_metrics_report_and_safe_checkpoints(dataset, tmp_path):
+    from train.engine import _baseline
     m = run(train_cfg(dataset, tmp_path / "a", "baseline=true"))
-    assert 0.0 <= m["baseline_fault_type_accuracy"]["test"] <= 1.0
+    n_test = int(np.asarray(m["test"]["fault_type"]["confusion"]).sum())
+    # the baseline's accuracy on the test split counts whole windows of it; on its own
+    # training windows the forest is nearly perfect (labels and features line up)
+    assert m["baseline_fault_type_accuracy"]["test"] * n_test == pytest.approx(
+        round(m["baseline_fault_type_accuracy"]["test"] * n_test), abs=1e-9)
+    assert _baseline(dataset, {"train": (dataset, "train")}, 0)["train"] > 0.9
     assert (tmp_path / "a" / "metrics.json").exists() and (tmp_path / "a" / "report.md").exists()
     saved = json.loads((tmp_path / "a" / "metrics.json").read_text())
     # the clean tiny set has no SNR column: no breakdown by SNR, but one by arrangement
     assert set(saved["test"]) == {"fault_type", "severity", "location", "by_arrangement"}
-    assert 0.0 <= m["test"]["fault_type"]["accuracy"] <= 1.0
+    for task in ("fault_type", "severity", "location"):
+        accuracy_is_the_confusion_trace(m["test"][task])
     ck = torch.load(tmp_path / "a" / "best.pt", weights_only=True)
     assert ck["format"].startswith("gearsim-checkpoint")
     model, _ = load_checkpoint(tmp_path / "a" / "best.pt")
@@ -56,7 +71,7 @@ def test_other_model_and_resume(dataset, tmp_path):
         run(train_cfg(dataset, tmp_path / "r", "model=resnet1d", "model.width=16",
                       "trainer.max_epochs=3"))
     s = run(train_cfg(dataset, tmp_path / "s", "model=spectrum_cnn", "trainer.max_epochs=1"))
-    assert 0.0 <= s["test"]["fault_type"]["accuracy"] <= 1.0
+    accuracy_is_the_confusion_trace(s["test"]["fault_type"])
 
 
 def test_the_checkpoint_follows_the_monitored_tasks(dataset, tmp_path):
@@ -1000,7 +1015,7 @@ def test_order_spectrum_model_trains_on_an_encoder_dataset(tmp_path):
     with pytest.warns(UserWarning, match="covers only"):  # 1024 samples: < 1 revolution
         m = run(train_cfg(data, tmp_path / "o", "model=order_spectrum_cnn",
                           "data.augment.shift=0", "model.revolutions=1", "trainer.max_epochs=1"))
-    assert 0.0 <= m["test"]["fault_type"]["accuracy"] <= 1.0
+    accuracy_is_the_confusion_trace(m["test"]["fault_type"])
     ck = torch.load(tmp_path / "o" / "best.pt", weights_only=True)
     assert ck["mean"][1] == 0.0 and ck["std"][1] == 1.0  # the angle is not normalised
     again = evaluate(tmp_path / "o" / "best.pt", data, "test")
@@ -1025,7 +1040,7 @@ def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(encoder
     data = encoder_dataset
     m = run(train_cfg(data, tmp_path / "r", "model=order_residual_cnn", "data.augment.shift=0",
                       "trainer.max_epochs=1"))
-    assert 0.0 <= m["test"]["fault_type"]["accuracy"] <= 1.0
+    accuracy_is_the_confusion_trace(m["test"]["fault_type"])
     model, ck = load_checkpoint(tmp_path / "r" / "best.pt")
     assert model.mesh_teeth == 26 and "mesh_teeth: 26" in ck["config"]
     assert model.interpolation == "lanczos"

@@ -222,7 +222,8 @@ def _solve_cases(gear_mesh, plane, sides, loads, probes, timings):
 
 
 def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT_POINTS,
-                mesh_size: float | None = None, teeth: int | None = None, sides: str = "fixed",
+                mesh_size: float | None = None, teeth: int | None = None,
+                sides: str | None = None,
                 plane: str = "stress", crack: Crack | None = None, torque: float | None = None,
                 far_size: float | None = None, gear_mesh: GearMesh | None = None,
                 tooth_alone: bool = False, measure: str = "section") -> ToothSweep:
@@ -236,7 +237,7 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
     points : int
         Contact positions, evenly spaced from the start to the end of active contact (>= 2).
     mesh_size, teeth, sides, far_size : see :func:`gearsim.fem.sector.mesh_gear`
-        Defaults: module / 20, the whole gear.
+        Defaults: module / 20, the whole gear, ``"fixed"`` (or the ``gear_mesh``'s).
     plane : {"stress", "strain"}
         Plane state of the FEM (the analytical tooth terms are plane stress).
     crack : Crack, optional
@@ -246,7 +247,7 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
         (30 N·m).
     gear_mesh : GearMesh, optional
         A mesh made beforehand (then ``mesh_size``, ``teeth``, ``sides``, ``crack`` are taken
-        from it).
+        from it; a ``sides`` given here must agree with the mesh's).
     tooth_alone : bool
         Also solve the tooth alone clamped on its root chord (``fem_tooth_alone``): the FEM
         counterpart of the energy method's cantilever, so that the difference of the two FEM
@@ -265,10 +266,16 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
     timings = {}
     t0 = time.perf_counter()
     if gear_mesh is None:
+        sides = "fixed" if sides is None else sides
         gear_mesh = mesh_gear(gear, teeth=teeth, mesh_size=mesh_size, far_size=far_size,
                               sides=sides, crack=crack)
     elif gear_mesh.gear != gear:
         raise ParameterError(f"gear_mesh was made for another gear than the {member}")
+    elif sides is not None and sides != gear_mesh.sides:
+        raise ParameterError(f"sides={sides!r} contradicts the gear_mesh, made with "
+                             f"sides={gear_mesh.sides!r}; leave sides out to use the mesh's")
+    else:
+        sides = gear_mesh.sides
     crack = gear_mesh.crack
     timings["mesh_s"] = time.perf_counter() - t0
 

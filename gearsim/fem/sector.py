@@ -94,6 +94,9 @@ class GearMesh:
         The crack cut into tooth 0, if any.
     crack_nodes : ndarray of int
         Nodes of the crack's second face (the duplicates), empty without a crack.
+    sides : {"fixed", "free"}
+        Support of a sector's radial cuts that :func:`gearsim.fem.tooth_sweep` applies to this
+        mesh (meaningless for the whole gear and the tooth alone).
     """
 
     gear: Gear
@@ -106,6 +109,7 @@ class GearMesh:
     far_size: float
     crack: Crack | None = None
     crack_nodes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    sides: str = "fixed"
 
     @property
     def whole_gear(self) -> bool:
@@ -316,7 +320,7 @@ def mesh_gear(gear: Gear, *, teeth: int | None = None, mesh_size: float | None =
             gmsh.finalize()
     gm = GearMesh(gear=gear, points=points, triangles=_orient(points, triangles),
                   bore_nodes=bore_nodes, side_nodes=side_nodes, teeth=teeth, mesh_size=mesh_size,
-                  far_size=far_size, crack=crack)
+                  far_size=far_size, crack=crack, sides=sides)
     if crack is not None:
         _cut_crack(gm, crack_nodes_all, _crack_tip(gear, crack))
     return gm
