@@ -48,10 +48,11 @@ def main(n_instances: int = 384):
     print(f"{n_instances} instances x 4 windows of 4096 samples, domain=rig, a fresh process per "
           f"run: {w1:.1f} windows/s with 1 worker ({wall1:.1f} s in all), {w2:.1f} windows/s with "
           f"2 workers ({wall2:.1f} s in all; target >= 200), scaling {w2 / w1:.2f} "
-          f"(target >= 1.7), peak memory per process {peak:.0f} MB (target < 1024)")
+          f"(target >= 1.7), peak memory of the largest process {peak:.0f} MB (any child of "
+          f"this script: the main and worker processes of every run; target < 1024)")
     print(json.dumps({"windows_per_second_1_worker": round(w1, 2),
                       "windows_per_second_2_workers": round(w2, 2),
-                      "scaling": round(w2 / w1, 3), "peak_memory_mb_per_worker": round(peak, 1),
+                      "scaling": round(w2 / w1, 3), "peak_memory_mb_largest_process": round(peak, 1),
                       "process_wall_seconds_1_worker": round(wall1, 2),
                       "process_wall_seconds_2_workers": round(wall2, 2),
                       "n_instances": n_instances}))

@@ -112,7 +112,9 @@ def main(batch=256, duration=0.5):
     rk45 = reference_simulation(pair, cfg, method="RK45", rtol=1e-6, substeps=1, **kw)
     t_rk45 = time.perf_counter() - t0
     ivp_error = rel_rms(rk45["dte"], fine["dte"])
-    ivp_rate = (kw["duration"] + kw["transient"]) / t_rk45
+    # output seconds per wall second, as the kernel's rate counts them (each also integrates
+    # its discarded transient)
+    ivp_rate = kw["duration"] / t_rk45
     print(f"solve_ivp RK45 rtol 1e-6 on the same model: {ivp_rate:.4f} simulated s per wall s "
           f"(DOP853 rtol 1e-10 reference took {t_fine:.1f} s)")
     print(f"relative RMS DTE error vs DOP853: kernel {error:.2e} (target <= 1e-3), "

@@ -18,6 +18,10 @@ from gearsim.fem.report import members_of
 
 def main():
     figures = {}
+    # untimed warm-up: the lazy imports of scikit-fem and gmsh and their first calls would
+    # otherwise count in the first preset's time
+    warm = gearsim.preset("seed_dynamics")
+    tooth_sweep(warm, "pinion", points=2, mesh_size=warm.pinion.module / 3, teeth=1)
     for name in ("seed_validation", "seed_dynamics"):
         pair = gearsim.preset(name)
         t0 = time.perf_counter()

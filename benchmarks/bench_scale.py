@@ -1,8 +1,10 @@
 """Dataset generation on the processes executor against the Dask executor (issue 8).
 
-Two workers each (a spawn Pool, and a LocalCluster of two single-threaded processes), 4096-sample
-windows at 20 kHz, domain=rig, the default scenario; end-to-end windows per second (the Dask figure
-includes starting and closing its local cluster). Checks that the two datasets are the same bytes.
+Two workers each (the processes executor's pool, forked from the warmed-up main process on Linux
+and spawned elsewhere: the start method is printed; and a LocalCluster of two single-threaded
+spawned processes), 4096-sample windows at 20 kHz, domain=rig, the default scenario; end-to-end
+windows per second (the Dask figure includes starting and closing its local cluster and the
+workers' imports, which the forked pool does not pay). Checks that the two datasets are the same bytes.
 Prints figures in words and, as the last line, one JSON object.
 
 ``python benchmarks/bench_scale.py [N_INSTANCES]`` (default 64).
@@ -25,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from datagen.config import register  # noqa: E402
-from datagen.generate import run  # noqa: E402
+from datagen.generate import _start_method, run  # noqa: E402
 
 
 def measure(tmp: Path, name: str, n_instances: int, *overrides) -> float:
@@ -55,10 +57,11 @@ def main(n_instances: int = 64):
         identical = same(tmp / "p.h5", tmp / "d.h5") and same(tmp / "p.h5", tmp / "c.h5")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    method = _start_method()
     print(f"{n_instances} instances x 4 windows of 4096 samples, domain=rig, 2 workers: "
-          f"processes {p:.1f} windows/s, dask (workers write) {d:.1f} windows/s, dask (client "
+          f"processes ({method}) {p:.1f} windows/s, dask (workers write) {d:.1f} windows/s, dask (client "
           f"writes) {c:.1f} windows/s; dask / processes {d / p:.2f}; same bytes: {identical}")
-    print(json.dumps({"windows_per_second_processes": round(p, 2),
+    print(json.dumps({"windows_per_second_processes": round(p, 2), "processes_start": method,
                       "windows_per_second_dask_workers_write": round(d, 2),
                       "windows_per_second_dask_client_writes": round(c, 2),
                       "dask_over_processes": round(d / p, 3), "same_bytes": identical}))

@@ -67,15 +67,18 @@ def measure(device: str, batch: int = 64, samples: int = 4096, steps: int = 20, 
         step()
     if device == "cuda":
         torch.cuda.synchronize()
-    train = steps * batch / (time.perf_counter() - t0)
+    train = steps * n / (time.perf_counter() - t0)
     model.eval()
     with torch.no_grad():
+        model(x)  # warm-up in evaluation mode (other code paths: no dropout, running statistics)
+        if device == "cuda":
+            torch.cuda.synchronize()
         t0 = time.perf_counter()
         for _ in range(steps):
             model(x)
         if device == "cuda":
             torch.cuda.synchronize()
-    infer = steps * batch / (time.perf_counter() - t0)
+    infer = steps * n / (time.perf_counter() - t0)
     return train, infer
 
 
@@ -128,10 +131,12 @@ def main():
         build = 64 / (time.perf_counter() - t0)
     parts = {k: torch.cat([h[k] for h in halves]) for k in halves[0]}
     ones = torch.ones(64, dtype=torch.float64)
+    args = (parts, 1.05 * ones, 0.3 * ones[:, None], torch.full((64,), 2), -ones)
+    batch = model.from_front_end(*args)   # warm-up
     t0 = time.perf_counter()   # one batched call per batch, as the DataLoader fetches
-    batch = model.from_front_end(parts, 1.05 * ones, 0.3 * ones[:, None],
-                                 torch.full((64,), 2), -ones)
-    combine = 64 / (time.perf_counter() - t0)
+    for _ in range(10):
+        batch = model.from_front_end(*args)
+    combine = 10 * 64 / (time.perf_counter() - t0)
     train, infer = measure("cpu", model=model, steps=10, x=batch)
     print(f"tsa_cnn on its cached front end: the cache built at {build:.0f} windows/s (window "
           f"+ 4 noise records, once), the augmentation combined at {combine:.0f} windows/s, "

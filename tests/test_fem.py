@@ -44,6 +44,38 @@ def test_cantilever_matches_timoshenko_exact_solution_and_converges():
     assert abs(c.diff_clamped_beam[-1]) < 0.01
 
 
+def test_bad_solver_input_names_the_field():
+    from gearsim.fem.solver import PlaneElasticModel
+    points = np.array([[0.0, 1.0, 0.0, 1.0], [0.0, 0.0, 1.0, 1.0]]) * 1e-3
+    triangles = np.array([[0, 1], [1, 3], [2, 2]])
+    common = dict(youngs_modulus=2e11, poisson_ratio=0.3, thickness=0.01)
+    PlaneElasticModel(points, triangles, fixed_nodes=[0, 2], **common)
+    # -1 clamped the last node, 4 raised an IndexError
+    for bad in ([-1, 0], [0, 4]):
+        with pytest.raises(ParameterError, match=r"fixed_nodes must be node indices from 0 to 3"):
+            PlaneElasticModel(points, triangles, fixed_nodes=bad, **common)
+    for kwargs, words in ((dict(depth=0.0), "depth must be > 0"),
+                          (dict(load=-1.0), "load must be > 0"),
+                          (dict(poisson_ratio=0.5), "poisson_ratio")):
+        with pytest.raises(ParameterError, match=words):
+            cantilever_check((1,), **kwargs)
+
+
+def test_meshing_in_a_gmsh_session_of_the_callers_keeps_its_options(dynamics):
+    import gmsh
+    gmsh.initialize(readConfigFiles=False, interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setNumber("Mesh.Algorithm", 5)
+        gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 1)
+        mesh_gear(dynamics.pinion, mesh_size=COARSE, teeth=1)
+        assert gmsh.isInitialized()
+        assert gmsh.option.getNumber("Mesh.Algorithm") == 5
+        assert gmsh.option.getNumber("Mesh.MeshSizeFromPoints") == 1
+    finally:
+        gmsh.finalize()
+
+
 def test_mesh_convergence_on_the_gear(dynamics):
     """Compliance changes less and less with refinement (monotone, Richardson-like)."""
     gear = dynamics.pinion

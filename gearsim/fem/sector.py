@@ -151,6 +151,12 @@ def _check_mesh_args(gear, teeth, mesh_size, far_size, sides):
     return teeth, mesh_size, far_size
 
 
+#: gmsh options that :func:`mesh_gear` sets (and restores in a session it did not start)
+GMSH_OPTIONS = ("General.Terminal", "General.NumThreads", "Mesh.Algorithm",
+                "Mesh.MeshSizeExtendFromBoundary", "Mesh.MeshSizeFromPoints",
+                "Mesh.MeshSizeFromCurvature")
+
+
 def mesh_gear(gear: Gear, *, teeth: int | None = None, mesh_size: float | None = None,
               far_size: float | None = None, sides: str = "fixed", crack: Crack | None = None
               ) -> GearMesh:
@@ -191,6 +197,8 @@ def mesh_gear(gear: Gear, *, teeth: int | None = None, mesh_size: float | None =
     init_here = not gmsh.isInitialized()
     if init_here:
         gmsh.initialize(readConfigFiles=False, interruptible=False)
+    # a session the caller started keeps its own options: the ones set here are put back
+    saved = {} if init_here else {name: gmsh.option.getNumber(name) for name in GMSH_OPTIONS}
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.NumThreads", 1)
@@ -316,6 +324,8 @@ def mesh_gear(gear: Gear, *, teeth: int | None = None, mesh_size: float | None =
         crack_nodes_all = curve_nodes([crack_line]) if crack_line is not None else None
     finally:
         gmsh.model.remove()
+        for name, value in saved.items():
+            gmsh.option.setNumber(name, value)
         if init_here:
             gmsh.finalize()
     gm = GearMesh(gear=gear, points=points, triangles=_orient(points, triangles),

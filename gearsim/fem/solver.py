@@ -90,6 +90,10 @@ class PlaneElasticModel:
         fixed_nodes = np.unique(np.asarray(fixed_nodes, dtype=np.int64))
         if fixed_nodes.size == 0:
             raise ParameterError("fixed_nodes must not be empty (the model needs a support)")
+        if fixed_nodes[0] < 0 or fixed_nodes[-1] >= points.shape[1]:
+            bad = fixed_nodes[(fixed_nodes < 0) | (fixed_nodes >= points.shape[1])]
+            raise ParameterError(f"fixed_nodes must be node indices from 0 to "
+                                 f"{points.shape[1] - 1}, got {bad[:5].tolist()}")
         is_fixed = np.zeros(points.shape[1], dtype=bool)
         is_fixed[fixed_nodes] = True
         bfacets = self.mesh.boundary_facets()
@@ -243,6 +247,9 @@ def cantilever_check(divisions=(1, 2, 4, 8), *, slenderness: float = 5.0, depth:
     skfem = require("skfem")
     slenderness = check_range("slenderness", slenderness, 0.25, 50.0)
     divisions = tuple(check_integer("divisions", d, minimum=1) for d in divisions)
+    depth, load = check_positive("depth", depth), check_positive("load", load)
+    youngs_modulus = check_positive("youngs_modulus", youngs_modulus)
+    check_range("poisson_ratio", poisson_ratio, 0.0, 0.5, low_open=True, high_open=True)
     D, E, nu, P = depth, youngs_modulus, poisson_ratio, load
     length = slenderness * D
     I, A, G = D ** 3 / 12.0, D, E / (2.0 * (1.0 + nu))
