@@ -38,9 +38,12 @@ def exit_on_parameter_error(fn):
     return wrapper
 
 
-def _parse_value(text: str):
+def _parse_value(text: str, key: str = ""):
     text = text.strip()
     if text.endswith("deg"):
+        if not key.endswith("angle"):
+            raise ParameterError(f"--set {key}: the suffix deg is for angles (fields ending in "
+                                 f"_angle), got {text!r}; give {key.split('.')[-1]} in SI units")
         try:
             return math.radians(float(text[:-3]))
         except ValueError:
@@ -69,7 +72,7 @@ def apply_overrides(pair: GearPair, assignments) -> GearPair:
             raise ParameterError(f"--set key {key!r} must be member.field, member one of "
                                  "pinion, gear, both, pair")
         member, field = key.split(".", 1)
-        value = _parse_value(value)
+        value = _parse_value(value, key)
         if member in ("pinion", "gear", "both"):
             if field not in gear_fields:
                 raise ParameterError(f"--set {key}: unknown gear field {field!r}; known: "
@@ -179,20 +182,21 @@ def _cmd_simulate(args) -> int:
     from .signals import amplitude_spectrum, find_peaks
 
     _check_output_paths([("--save", args.save)], args.plot)
+    if args.save is not None and not args.save.endswith(".npz"):
+        raise ParameterError(f"--save {args.save}: the signals are written as a NumPy .npz "
+                             "archive; give a file name ending in .npz")
     pair = apply_overrides(preset(args.preset), args.set or [])
     faults = load_faults(args.faults) if args.faults else ()
     op = Operating(speed_rpm=args.rpm, load_torque=args.torque)
+    fm = op.shaft_frequency * pair.pinion.teeth
+    show_summary = args.summary or not (args.save or args.plot)
+    if show_summary and args.duration < SUMMARY_MESH_PERIODS / fm:
+        raise ParameterError(
+            f"--duration must be >= {SUMMARY_MESH_PERIODS / fm:.4g} s ({SUMMARY_MESH_PERIODS} "
+            f"mesh periods at {fm:.4g} Hz) for the summary's spectrum to resolve the mesh line, "
+            f"got {args.duration}")
     result = simulate(pair, operating=op, faults=faults, duration=args.duration,
                       sample_rate=args.sample_rate)
-    f, a = amplitude_spectrum(result.housing_acceleration, result.sample_rate, zero_pad=4)
-    fm = op.shaft_frequency * pair.pinion.teeth
-    peak_f, peak_a = find_peaks(f, a, [fm], tolerance=0.05 * fm)
-    summary = {"mesh_frequency_hz": float(peak_f[0]), "mesh_amplitude": float(peak_a[0]),
-               "housing_acceleration_rms": float(np.sqrt(np.mean(
-                   result.housing_acceleration ** 2))),
-               "mean_mesh_force_n": float(result.mesh_force.mean()),
-               "dte_mean_m": float(result.dte.mean()), "dte_std_m": float(result.dte.std()),
-               "samples": int(result.time.size), "sample_rate_hz": result.sample_rate}
     if args.save:
         np.savez_compressed(args.save, time=result.time,
                             housing_acceleration=result.housing_acceleration,
@@ -205,13 +209,41 @@ def _cmd_simulate(args) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         plt.close(result.plot(path=args.plot))
-    if args.summary or not (args.save or args.plot):
-        print(json.dumps(summary))
+    if show_summary:
+        f, a = amplitude_spectrum(result.housing_acceleration, result.sample_rate, zero_pad=4)
+        peak_f, peak_a = find_peaks(f, a, [fm], tolerance=0.05 * fm)
+        print(json.dumps({
+            "mesh_frequency_hz": float(peak_f[0]), "mesh_amplitude": float(peak_a[0]),
+            "housing_acceleration_rms": float(np.sqrt(np.mean(
+                result.housing_acceleration ** 2))),
+            "mean_mesh_force_n": float(result.mesh_force.mean()),
+            "dte_mean_m": float(result.dte.mean()), "dte_std_m": float(result.dte.std()),
+            "samples": int(result.time.size), "sample_rate_hz": result.sample_rate}))
     return 0
+
+
+#: ``simulate --summary`` needs this many mesh periods for its spectrum to resolve the mesh
+#: line (a bin of fm / 40 with the 4-fold zero padding, inside the peak search's 5 %)
+SUMMARY_MESH_PERIODS = 10
+
+
+def _check_report_paths(out, figures, out_option="--out", figures_option="--figures"):
+    """A report file that is not a folder (its folder is made when missing), and a figure
+    folder that is not a file: checked before the (minutes of) computation."""
+    from pathlib import Path
+
+    if Path(out).is_dir():
+        raise ParameterError(f"{out_option} {out} is a folder; give the report's file name")
+    if Path(out).parent.exists() and not Path(out).parent.is_dir():
+        raise ParameterError(f"{out_option} {out}: {Path(out).parent} is a file, not a folder")
+    if Path(figures).exists() and not Path(figures).is_dir():
+        raise ParameterError(f"{figures_option} {figures} is a file; give a folder for the "
+                             "figures")
 
 
 def _cmd_validate(args) -> int:
     from .validation import write_validation_report
+    _check_report_paths(args.out, args.figures)
     path = write_validation_report(args.out, figures=args.figures)
     print(f"wrote {path}")
     return 0
@@ -221,20 +253,40 @@ def _cmd_fem_check(args) -> int:
     """FEM cross-check of the tooth + body compliance (issue 7; needs the [fem] extra)."""
     import time
 
+    _check_output_paths([], args.plot)
+    if args.report:
+        _check_report_paths(args.report, args.figures, "--report")
+    if not args.preset:
+        if not args.report:
+            raise ParameterError("--preset is required (unless --report is given)")
+        # the report runs its own fixed studies: a sweep's options without a --preset sweep
+        # would be ignored
+        for option, value, default in (("--faults", args.faults, None),
+                                       ("--member", args.member, "both"),
+                                       ("--points", args.points, 20),
+                                       ("--mesh-size", args.mesh_size, None),
+                                       ("--plane", args.plane, "stress"),
+                                       ("--measure", args.measure, "section"),
+                                       ("--teeth", args.teeth, None),
+                                       ("--sides", args.sides, "fixed"),
+                                       ("--plot", args.plot, None),
+                                       ("--summary", args.summary, False)):
+            if value != default:
+                raise ParameterError(f"{option} sets up a --preset sweep; --report alone runs "
+                                     "its own fixed studies: add --preset, or leave it out")
+    if args.preset:  # the faults are read before any study runs
+        faults = load_faults(args.faults) if args.faults else ()
     if args.report:
         from .fem.report import write_fem_report
         path = write_fem_report(args.report, figures=args.figures)
         print(f"wrote {path}")
-        if not (args.preset and (args.summary or args.plot)):
+        if not args.preset:
             return 0
-    if not args.preset:
-        raise ParameterError("--preset is required (unless --report is given)")
     from .fem.check import crack_summary, sweep_summary, tooth_sweep
     from .fem.report import members_of, plot_cracks, plot_sweeps
     from .faults import Crack
 
     pair = preset(args.preset)
-    faults = load_faults(args.faults) if args.faults else ()
     cracks = []
     for i, f in enumerate(faults):
         if not isinstance(f, Crack):

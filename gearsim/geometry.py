@@ -263,6 +263,8 @@ class GearPair:
     def __post_init__(self):
         if not isinstance(self.pinion, Gear) or not isinstance(self.gear, Gear):
             raise ParameterError("pinion and gear must be gearsim.Gear instances")
+        if not isinstance(self.name, str):
+            raise ParameterError(f"name must be a string (a label), got {self.name!r}")
         if not math.isclose(self.pinion.module, self.gear.module, rel_tol=1e-12):
             raise ParameterError(
                 f"gear.module ({self.gear.module!r}) must equal pinion.module "

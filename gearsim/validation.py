@@ -206,7 +206,12 @@ def write_validation_report(out="docs/validation.md", figures="docs/figures") ->
     lines += fault_sections(figures, rel_fig)
     lines += dynamics_sections(figures, rel_fig)
     lines += fem_section(figures, rel_fig)
-    out.write_text("\n".join(lines))
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")  # a report whole or none
+    try:
+        tmp.write_text("\n".join(lines))
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
     return out
 
 
@@ -554,25 +559,38 @@ def dynamics_sections(figures: Path, rel_fig: str) -> list[str]:
              "Linearised natural frequencies at the mean stiffness (Hz, rigid-body mode first): "
              + ", ".join(f"{f:.0f}" for f in natural_frequencies(pair, float(k.mean()))), ""]
 
-    f, a = amplitude_spectrum(results["crack (pinion tooth 0)"].housing_acceleration, 20_000.0,
-                              zero_pad=4)
-    peaks, _ = find_peaks(f, a, [fm, 2 * fm, 3 * fm], 5.0)
-    sb = sidebands(f, a, fm, fp, count=3)
+    # Table 7 is the thesis's same-tooth crack + spall. Its frequencies are kinematic (the
+    # speed times the teeth; a healthy run gives the same lines): the model's part is the
+    # sidebands, measured against the healthy run's at the same orders.
+    case = "crack + spall, same tooth"
+    spectra = {n: amplitude_spectrum(results[n].housing_acceleration, 20_000.0, zero_pad=4)
+               for n in ("healthy", case)}
+    peaks, _ = find_peaks(*spectra[case], [fm, 2 * fm, 3 * fm], 5.0)
+    sb = {n: sidebands(*spectra[n], fm, fp, count=3) for n in spectra}
     fg_est = sidebands(*amplitude_spectrum(
         simulate(pair, faults=[Crack("gear", 0, **crack)], duration=1.5).dte, 20_000.0,
         zero_pad=4), fm, fg, count=3, tolerance=2.0)["spacing_estimate"]
-    ours = [peaks[0], peaks[1], peaks[2], sb["spacing_estimate"]]
-    lines += ["## Table 7: frequencies (pinion crack)", "",
+    ours = [peaks[0], peaks[1], peaks[2], sb[case]["spacing_estimate"]]
+    lines += [f"## Table 7: frequencies ({case})", "",
               "| component | thesis simulation (Hz) | thesis experiment (Hz) | gearsim (Hz) |",
               "|---|---|---|---|"]
     exp = {"mesh frequency": 435.0, "2nd harmonic": 870.0, "3rd harmonic": 1305.0,
            "sideband spacing": 16.7}
     for (name, ref), value in zip(THESIS_TABLE7.items(), ours):
         lines.append(f"| {name} | {ref} | {exp[name]} | {value:.2f} |")
-    lines += ["", f"A gear-tooth crack gives sidebands {fg_est:.2f} Hz apart (gear shaft "
-              f"{fg:.2f} Hz). The experiment's 0.4 % higher frequencies come from the rig's "
-              "speed (435 Hz mesh = 1004 rpm); with `Operating(speed_rpm=1004)` the model "
-              "reproduces them by construction, so that column is not a test of the model.", ""]
+    ratio = [float(b / h) for side in ("lower", "upper")
+             for b, h in zip(sb[case][side][1], sb["healthy"][side][1])]
+    lines += ["", "These frequencies are kinematic, not a test of the model: the mesh line and "
+              "its harmonics are the speed times the teeth (1000 rpm × 26 = 433.33 Hz, the same "
+              "in a healthy run), and the sideband spacing is read from peaks searched within "
+              "0.3 spacings of fm ± k fp, so it cannot stray far from 16.67 Hz. What the fault "
+              "does is raise those sidebands: the first three below and above fm are "
+              + ", ".join(f"{r:.1f}" for r in ratio) + " times the healthy run's "
+              "(fm − fp, fm − 2fp, fm − 3fp, then fm + fp, fm + 2fp, fm + 3fp). A gear-tooth "
+              f"crack gives sidebands {fg_est:.2f} Hz apart (gear shaft {fg:.2f} Hz). The "
+              "experiment's 0.4 % higher frequencies come from the rig's speed (435 Hz mesh = "
+              "1004 rpm); with `Operating(speed_rpm=1004)` the model reproduces them by "
+              "construction.", ""]
 
     fig, axes = plt.subplots(len(cases), 2, figsize=(11, 2.1 * len(cases)))
     for (name, r), (ax0, ax1) in zip(results.items(), axes):

@@ -132,3 +132,35 @@ def test_bad_output_paths_are_refused_before_computing(tmp_path):
 def test_simulate_cli_bad_speed():
     out = run_cli("simulate", "--preset", "seed_dynamics", "--rpm", "-5")
     assert out.returncode == 2 and "speed_rpm must be > 0" in out.stderr
+
+
+@pytest.mark.parametrize("args, words", [
+    # the suffix deg is for angles: a face width of "1deg" ran as 17.45 mm
+    (["tvms", "--preset", "seed_dynamics", "--set", "both.face_width=1deg"],
+     "--set both.face_width: the suffix deg is for angles"),
+    (["tvms", "--preset", "seed_dynamics", "--set", "pair.name=[1]"],
+     "name must be a string"),
+    # numpy added .npz to any other name: the file came out elsewhere
+    (["simulate", "--preset", "seed_dynamics", "--duration", "0.1", "--save", "{tmp}/s.dat"],
+     "ending in .npz"),
+    # the summary's spectrum cannot resolve the mesh line: refused before simulating
+    (["simulate", "--preset", "seed_dynamics", "--duration", "0.001"],
+     "--duration must be >= 0.02308 s (10 mesh periods at 433.3 Hz)"),
+    # options that --report alone ignored
+    (["fem-check", "--report", "{tmp}/r.md", "--points", "5"],
+     "--points sets up a --preset sweep"),
+    (["fem-check", "--report", "{tmp}/r.md", "--faults", "{tmp}/typo.yaml"],
+     "--faults sets up a --preset sweep"),
+    (["fem-check", "--preset", "seed_validation", "--plot", "{tmp}/nodir/x.png"],
+     "no such directory"),
+    (["validate", "--out", "{tmp}"], "is a folder; give the report's file name"),
+    (["validate", "--out", "{tmp}/v.md", "--figures", "{tmp}/afile"],
+     "--figures {tmp}/afile is a file"),
+])
+def test_cli_input_is_checked_before_any_computation(tmp_path, args, words):
+    (tmp_path / "afile").write_text("x")
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    out = run_cli(*args)
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert words.replace("{tmp}", str(tmp_path)) in out.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]   # nothing written
