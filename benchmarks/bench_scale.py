@@ -43,7 +43,8 @@ def measure(tmp: Path, name: str, n_instances: int, *overrides) -> float:
 
 def same(a, b) -> bool:
     with h5py.File(a) as fa, h5py.File(b) as fb:
-        keys = ["signals"] + [f"labels/{k}" for k in fa["labels"]]
+        keys = (["signals"] + [f"labels/{k}" for k in fa["labels"]]
+                + [f"instances/{k}" for k in fa["instances"]])
         return all(np.array_equal(fa[k][()], fb[k][()]) for k in keys)
 
 

@@ -253,3 +253,23 @@ def test_slurm_launcher_config_composes_into_an_sbatch_script(tmp_path, monkeypa
         with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
             compose(config_name="train", return_hydra_config=True,
                     overrides=["hydra/launcher=slurm", "hydra.launcher.partion=gpu"])
+
+
+def test_several_slurm_tasks_without_torchrun_are_refused(monkeypatch):
+    # submitit's tasks_per_node > 1 starts that many copies of one run, each a rank 0 of its
+    # own writing the same checkpoints: refused; a torchrun rank (WORLD_SIZE set) and a single
+    # task are fine
+    import torch
+
+    from gearsim import ParameterError
+    from train import distributed
+    for key in ("WORLD_SIZE", "RANK", "LOCAL_RANK"):
+        monkeypatch.delenv(key, raising=False)
+    monkeypatch.setenv("SLURM_NTASKS", "4")
+    with pytest.raises(ParameterError, match="SLURM started 4 tasks but WORLD_SIZE is not set"):
+        distributed.setup(torch.device("cpu"))
+    monkeypatch.setenv("WORLD_SIZE", "1")
+    assert distributed.setup(torch.device("cpu")).world_size == 1
+    monkeypatch.delenv("WORLD_SIZE")
+    monkeypatch.setenv("SLURM_NTASKS", "1")
+    assert distributed.setup(torch.device("cpu")).world_size == 1

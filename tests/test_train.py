@@ -1763,3 +1763,29 @@ def test_predictions_do_not_depend_on_the_batch(trained, dataset, tmp_path, monk
     for task, p in whole["probabilities"].items():
         for name, v in p.items():
             assert np.allclose(one["probabilities"][task][name], v, atol=1e-6)
+
+
+def test_a_checkpoint_is_written_whole_or_not_at_all(tmp_path, monkeypatch, dataset):
+    # a save cut short (a walltime kill, a requeue's signal) left half a last.pt that no
+    # resume could read; now the previous checkpoint stays, and a file that cannot be read is
+    # a clear error
+    from train.engine import save_checkpoint
+    path = tmp_path / "last.pt"
+    save_checkpoint({"epoch": 1}, path)
+    assert torch.load(path, weights_only=True) == {"epoch": 1}
+
+    def cut_short(obj, fh):
+        fh.write(b"PK\x03\x04 half")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(torch, "save", cut_short)
+    with pytest.raises(KeyboardInterrupt):
+        save_checkpoint({"epoch": 2}, path)
+    monkeypatch.undo()
+    assert torch.load(path, weights_only=True) == {"epoch": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["last.pt"]
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "last.pt").write_bytes(b"PK\x03\x04 not a whole zip archive")
+    with pytest.raises(ParameterError, match=r"last.pt cannot be read .* trainer.resume=false"):
+        run(train_cfg(dataset, out, "trainer.max_epochs=1"))

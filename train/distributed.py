@@ -146,6 +146,15 @@ def setup(device: torch.device) -> Context:
     ``cuda:LOCAL_RANK`` with NCCL, anything else the CPU with gloo.
     """
     world = int(os.environ.get("WORLD_SIZE", "1"))
+    tasks = os.environ.get("SLURM_NTASKS", "1")
+    if world <= 1 and "WORLD_SIZE" not in os.environ and tasks.isdigit() and int(tasks) > 1:
+        # several SLURM tasks that each start python -m train (tasks_per_node > 1 in a
+        # submitit launcher, or srun without torchrun): each would be a rank 0 of its own,
+        # all writing the same checkpoints
+        raise ParameterError(
+            f"SLURM started {tasks} tasks but WORLD_SIZE is not set: each would train alone and "
+            "write the same checkpoints; run one task (hydra.launcher.tasks_per_node=1) or "
+            "start the ranks with srun torchrun (docs/scale-out.md)")
     if world <= 1:
         return Context(device=device)
     try:

@@ -14,6 +14,7 @@ import contextlib
 import hashlib
 import json
 import math
+import os
 import time
 import warnings
 from pathlib import Path
@@ -769,6 +770,22 @@ LATER_MODEL_KEYS = {"padding": "zeros", "max_pinion_revolutions": None,
 EVALUATION_ONLY_MODEL_KEYS = ("eval_turns",)
 
 
+def save_checkpoint(checkpoint: dict, path: Path) -> None:
+    """``torch.save`` to a temporary file beside ``path``, flushed to disk, then renamed: a
+    run killed while it saves (a walltime limit, SIGKILL, a requeue's signal) leaves the
+    previous checkpoint, never half of one."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "wb") as fh:
+            torch.save(checkpoint, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def _comparable_model(model: dict) -> dict:
     """A model config as the resume check compares it: without the evaluation-only keys, and
     without later keys at the value that older checkpoints imply (also in ``inner``)."""
@@ -998,8 +1015,15 @@ def _run(cfg, ctx) -> dict:
     last = out_dir / "last.pt"
     ck = None
     if cfg.trainer.resume and ctx.is_main and last.exists():
-        ck = torch.load(last, map_location="cpu" if ctx.distributed else device,
-                        weights_only=True)
+        try:
+            ck = torch.load(last, map_location="cpu" if ctx.distributed else device,
+                            weights_only=True)
+        except (RuntimeError, EOFError, OSError) as exc:
+            raise ParameterError(
+                f"{last} cannot be read ({str(exc).splitlines()[0]}): not a checkpoint of "
+                "this program, or one whose writing was cut short before 2026-12-22 (since "
+                "then a checkpoint is written whole or not at all); remove it or set "
+                "trainer.resume=false to start anew") from None
     ck = ctx.broadcast(ck)  # rank 0's checkpoint on every rank
     if ck is not None:
         _check_resumable(ck, cfg, meta, last)
@@ -1071,14 +1095,16 @@ def _run(cfg, ctx) -> dict:
         if score > best:
             best, best_epoch, stale = score, epoch, 0
             if ctx.is_main:
-                torch.save({**meta, "model_state": state, "epoch": epoch}, out_dir / "best.pt")
+                save_checkpoint({**meta, "model_state": state, "epoch": epoch},
+                                out_dir / "best.pt")
         else:
             stale += 1
         if ctx.is_main:
-            torch.save({**meta, "model_state": state,
-                        "optimizer_state": optimizer.state_dict(),
-                        "epoch": epoch, "best": best,
-                        "best_epoch": best_epoch, "history": history, "stale": stale}, last)
+            save_checkpoint({**meta, "model_state": state,
+                             "optimizer_state": optimizer.state_dict(),
+                             "epoch": epoch, "best": best,
+                             "best_epoch": best_epoch, "history": history, "stale": stale},
+                            last)
         if stale >= cfg.trainer.patience:
             print(f"early stop: no improvement for {stale} epochs")
             break

@@ -9,9 +9,9 @@ defaults:
 
 timeout_min: 120
 nodes: 1
-tasks_per_node: 1
+tasks_per_node: 1       # one process per job: more tasks are refused (train.distributed.setup)
 cpus_per_task: 8
-gpus_per_node: 1
+gpus_per_node: 1        # a job trains on one GPU; several GPUs: sbatch + srun torchrun
 mem_gb: 32
 partition: null
 account: null
