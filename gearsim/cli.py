@@ -152,6 +152,13 @@ def _check_output_paths(files=(), plot=None) -> None:
                                  f"{', '.join(sorted(formats))}")
 
 
+def _print_warnings(caught) -> None:
+    """Each distinct warning once, as ``warning: ...`` on stderr (a computation that calls
+    the stiffness model twice warns twice)."""
+    for message in dict.fromkeys(str(w.message) for w in caught):
+        print(f"warning: {message}", file=sys.stderr)
+
+
 def _cmd_tvms(args) -> int:
     _check_output_paths([("--csv", args.csv)], args.plot)
     pair = apply_overrides(preset(args.preset), args.set or [])
@@ -161,8 +168,7 @@ def _cmd_tvms(args) -> int:
         result = mesh_stiffness(pair, faults=faults, body=args.body, hertz=args.hertz,
                                 torque=args.torque, points_per_mesh=args.points_per_mesh,
                                 revolutions=args.revolutions, slices=args.slices)
-    for w in caught:
-        print(f"warning: {w.message}", file=sys.stderr)
+    _print_warnings(caught)
     if args.csv:
         result.to_csv(args.csv)
     if args.plot:
@@ -195,8 +201,11 @@ def _cmd_simulate(args) -> int:
             f"--duration must be >= {SUMMARY_MESH_PERIODS / fm:.4g} s ({SUMMARY_MESH_PERIODS} "
             f"mesh periods at {fm:.4g} Hz) for the summary's spectrum to resolve the mesh line, "
             f"got {args.duration}")
-    result = simulate(pair, operating=op, faults=faults, duration=args.duration,
-                      sample_rate=args.sample_rate)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = simulate(pair, operating=op, faults=faults, duration=args.duration,
+                          sample_rate=args.sample_rate)
+    _print_warnings(caught)
     if args.save:
         np.savez_compressed(args.save, time=result.time,
                             housing_acceleration=result.housing_acceleration,
@@ -320,8 +329,7 @@ def _cmd_fem_check(args) -> int:
                 raise ParameterError(f"faults[{i}] (crack on {c.member}): {exc}") from None
             cracked.append((healthy, sc))
             crack_entries.append({"fault": i, **crack_summary(sc, healthy)})
-    for w in caught:
-        print(f"warning: {w.message}", file=sys.stderr)
+    _print_warnings(caught)
     if crack_entries:
         summary["cracks"] = crack_entries
     summary["plane"] = args.plane

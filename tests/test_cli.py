@@ -164,3 +164,17 @@ def test_cli_input_is_checked_before_any_computation(tmp_path, args, words):
     assert out.returncode == 2, (out.stdout, out.stderr)
     assert words.replace("{tmp}", str(tmp_path)) in out.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]   # nothing written
+
+
+def test_a_warning_is_printed_once_as_a_warning_line(tmp_path):
+    # a spall below the active profile: simulate called the stiffness model twice and printed
+    # Python's raw warning (with the source line) twice
+    f = tmp_path / "w.yaml"
+    f.write_text("- {type: spall, member: pinion, tooth: 0, center: 0.0360, length: 1.0e-3, "
+                 "width: 5.0e-3, depth: 0.3e-3}\n")
+    out = run_cli("simulate", "--preset", "seed_dynamics", "--faults", str(f), "--duration",
+                  "0.05", "--summary")
+    assert out.returncode == 0, out.stderr
+    lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("warning: spall on pinion tooth 0 lies "
+                                                   "outside the active profile")
