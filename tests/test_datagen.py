@@ -723,3 +723,23 @@ def test_detectability_cli_reports_and_refuses_typos(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["domian=rig"])
     assert e.value.code == 2 and "domian" in capsys.readouterr().err
+
+
+def test_the_oracle_counts_the_adc_quantisation_in_its_noise():
+    # the rig domain's 16-bit ADC at a low headroom and a high SNR: the noise variance the
+    # oracle's d' uses (additive noise plus step^2 / 12) is that of the acquired and quantised
+    # record minus the clean one
+    from datagen.detectability import _noise_variance
+    from datagen.generate import _acquire, _quantise
+    rng = np.random.default_rng(0)
+    t = np.arange(20_000) / 20_000.0
+    x = np.sin(2 * np.pi * 433.3 * t) + 0.3 * np.sin(2 * np.pi * 16.67 * t)
+    inst = {"snr_db": 60.0, "adc_headroom": 1.5}
+    bits = 8                          # coarse, so the quantisation dominates the noise
+    predicted = _noise_variance(x, inst, bits, np.random.default_rng(1))
+    measured = np.mean([np.var(_quantise(_acquire(x, inst, rng), bits, 1.5) - x)
+                        for _ in range(20)])
+    quantisation = (2 * 1.5 * np.max(np.abs(x)) / 2 ** bits) ** 2 / 12
+    assert quantisation > 10 * np.mean(x ** 2) / 1e6      # the ADC's share dominates
+    assert predicted == pytest.approx(measured, rel=0.05)
+    assert _noise_variance(x, inst, None, rng) == pytest.approx(np.mean(x ** 2) / 1e6)
