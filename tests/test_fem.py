@@ -165,6 +165,13 @@ def test_crack_increases_compliance_monotonically_with_depth(dynamics, healthy_s
         summ = crack_summary(s, healthy_sweep)
         assert summ["fem_increase_mean"] > 0 and summ["depth_m"] == q
         prev, prev_an = s.fem, s.analytical("classic")
+    # a healthy sweep of another plane state or mesh would mix its difference into the crack's
+    import dataclasses
+    for change, words in ((dict(plane="strain"), "share the plane"),
+                          (dict(mesh={**s.mesh, "mesh_size_m": 2 * COARSE}),
+                           "share the mesh size")):
+        with pytest.raises(ParameterError, match=words):
+            crack_summary(dataclasses.replace(s, **change), healthy_sweep)
 
 
 def test_crack_is_a_cut_with_duplicated_nodes(dynamics):

@@ -477,6 +477,14 @@ def crack_summary(cracked: ToothSweep, healthy: ToothSweep) -> dict:
     if cracked.position.shape != healthy.position.shape or not np.allclose(
             cracked.position, healthy.position) or cracked.member != healthy.member:
         raise ParameterError("the cracked and healthy sweeps must share member and positions")
+    for what, a, b in (("plane", cracked.plane, healthy.plane),
+                       ("measure", cracked.measure, healthy.measure),
+                       ("mesh size", cracked.mesh["mesh_size_m"], healthy.mesh["mesh_size_m"]),
+                       ("teeth", cracked.mesh["teeth"], healthy.mesh["teeth"]),
+                       ("sides", cracked.mesh["sides"], healthy.mesh["sides"])):
+        if a != b:  # the crack's effect would be mixed with the other model's difference
+            raise ParameterError(f"the cracked and healthy sweeps must share the {what}, got "
+                                 f"{a!r} and {b!r}")
     ok = cracked.valid
     c = cracked.crack
     fem_inc = cracked.fem[ok] / healthy.fem[ok] - 1.0
