@@ -9,6 +9,13 @@ defaults:
 
 seed: 0
 baseline: true
+# the quality targets of the project (issue 6), set against the results in report.md (not
+# thresholds of any test); null: no such section
+targets:
+  fault_type_accuracy: 0.99         # on the test split
+  severity_macro_f1: 0.90           # on the test split
+  shifted_set: rig_shifted          # the data.extra_eval set (file stem) of the shifted domain
+  shifted_fault_type_accuracy: 0.90 # on it, and the CNN ahead of the feature baseline there
 output_dir: ${hydra:runtime.output_dir}
 
 hydra:

@@ -49,6 +49,11 @@ def test_train_writes_metrics_report_and_safe_checkpoints(dataset, tmp_path):
     assert set(saved["test"]) == {"fault_type", "severity", "location", "by_arrangement"}
     for task in ("fault_type", "severity", "location"):
         accuracy_is_the_confusion_trace(m["test"][task])
+    report = (tmp_path / "a" / "report.md").read_text()
+    acc = m["test"]["fault_type"]["accuracy"]
+    assert (f"| test: fault type accuracy >= 0.99 | {acc:.3f} | "
+            f"{'yes' if acc >= 0.99 else '**no**'} |") in report
+    assert "rig_shifted: not evaluated" in report   # no extra_eval set of that stem
     ck = torch.load(tmp_path / "a" / "best.pt", weights_only=True)
     assert ck["format"].startswith("gearsim-checkpoint")
     model, _ = load_checkpoint(tmp_path / "a" / "best.pt")
@@ -1789,3 +1794,27 @@ def test_a_checkpoint_is_written_whole_or_not_at_all(tmp_path, monkeypatch, data
     (out / "last.pt").write_bytes(b"PK\x03\x04 not a whole zip archive")
     with pytest.raises(ParameterError, match=r"last.pt cannot be read .* trainer.resume=false"):
         run(train_cfg(dataset, out, "trainer.max_epochs=1"))
+
+
+def test_the_report_sets_the_results_against_the_targets():
+    from omegaconf import OmegaConf
+
+    from train.engine import _check_targets, _target_lines
+    cfg = OmegaConf.create({"targets": {"fault_type_accuracy": 0.99, "severity_macro_f1": 0.9,
+                                        "shifted_set": "rig_shifted",
+                                        "shifted_fault_type_accuracy": 0.9}})
+    metrics = {"test": {"fault_type": {"accuracy": 0.995}, "severity": {"macro_f1": 0.7}},
+               "rig_shifted": {"fault_type": {"accuracy": 0.8}},
+               "baseline_fault_type_accuracy": {"test": 0.3, "rig_shifted": 0.25}}
+    evals = {"test": ("d.h5", "test"), "rig_shifted": ("rig_shifted.h5", "all")}
+    text = "\n".join(_target_lines(metrics, evals, cfg))
+    assert "| test: fault type accuracy >= 0.99 | 0.995 | yes |" in text
+    assert "| test: severity macro-f1 >= 0.9 | 0.700 | **no** |" in text
+    assert "| rig_shifted: fault type accuracy >= 0.9 | 0.800 | **no** |" in text
+    assert "| rig_shifted: ahead of the feature baseline (0.250) | 0.800 | yes |" in text
+    assert "docs/training.md" in text                   # a target missed: where to read why
+    assert _target_lines(metrics, evals, OmegaConf.create({"targets": None})) == []
+    for bad, words in (({"fault_type_accuracy": 1.5}, "targets.fault_type_accuracy"),
+                       ({"accuracy": 0.9}, "targets: unknown key")):
+        with pytest.raises(ParameterError, match=words):
+            _check_targets(OmegaConf.create({"targets": bad}))

@@ -78,12 +78,70 @@ def _check_training_config(cfg) -> None:
         if value is not None:
             check_nonnegative(name, value)
     _evaluation_sets(cfg)  # the extra evaluation sets' names: distinct, not the test split's
+    _check_targets(cfg)
     weights = OmegaConf.select(cfg, "trainer.loss_weights", default=None) or {}
     for task in _monitored_tasks(cfg):
         if task in weights and not float(weights[task]) > 0:
             raise ParameterError(f"trainer.monitor includes {task}, whose loss weight "
                                  f"trainer.loss_weights.{task} is {weights[task]}: an untrained "
                                  f"head would choose the checkpoint; drop it from the monitor")
+
+
+TARGET_KEYS = ("fault_type_accuracy", "severity_macro_f1", "shifted_set",
+               "shifted_fault_type_accuracy")
+
+
+def _check_targets(cfg) -> None:
+    """``targets``: null, or the known keys with shares in [0, 1] and a set's name."""
+    from gearsim._validation import check_range
+    targets = OmegaConf.select(cfg, "targets", default=None)
+    if targets is None:
+        return
+    unknown = sorted(set(targets) - set(TARGET_KEYS))
+    if unknown:
+        raise ParameterError(f"targets: unknown key(s) {', '.join(unknown)}; known: "
+                             f"{', '.join(TARGET_KEYS)}")
+    for key in TARGET_KEYS:
+        value = targets.get(key)
+        if value is not None and key != "shifted_set":
+            check_range(f"targets.{key}", value, 0.0, 1.0)
+
+
+def _target_lines(metrics: dict, evals: dict, cfg) -> list:
+    """report.md's section on the quality targets: each one, what was measured, met or not."""
+    targets = OmegaConf.select(cfg, "targets", default=None)
+    if targets is None:
+        return []
+    rows = []
+    test = metrics.get("test")
+    base = metrics.get("baseline_fault_type_accuracy", {})
+    shifted = targets.get("shifted_set")
+    if test is not None:
+        for key, task, what in (("fault_type_accuracy", "fault_type", "accuracy"),
+                                ("severity_macro_f1", "severity", "macro_f1")):
+            if targets.get(key) is not None:
+                value = test[task][what]
+                rows.append((f"test: {task.replace('_', ' ')} {what.replace('_', '-')} >= "
+                             f"{targets[key]:g}", value, value >= targets[key]))
+    if shifted is not None and shifted in evals:
+        acc = metrics[shifted]["fault_type"]["accuracy"]
+        if targets.get("shifted_fault_type_accuracy") is not None:
+            goal = targets["shifted_fault_type_accuracy"]
+            rows.append((f"{shifted}: fault type accuracy >= {goal:g}", acc, acc >= goal))
+        if shifted in base:
+            rows.append((f"{shifted}: ahead of the feature baseline ({base[shifted]:.3f})", acc,
+                         acc > base[shifted]))
+    lines = ["", "Against the project's quality targets (`targets` in the config):", "",
+             "| target | measured | met |", "|---|---|---|"]
+    lines += [f"| {name} | {value:.3f} | {'yes' if ok else '**no**'} |"
+              for name, value, ok in rows]
+    if shifted is not None and shifted not in evals:
+        lines.append(f"| {shifted}: not evaluated (no data.extra_eval set of that stem) | | |")
+    if not all(ok for _, _, ok in rows):
+        lines += ["", "Where the losses come from (noise at level 1, a crack + spall on one "
+                  "tooth taken for a spall) and what was tried: `docs/training.md`, section "
+                  "\"Model quality: where it stands and why\"."]
+    return lines
 
 
 def _evaluation_sets(cfg) -> dict:
@@ -1160,6 +1218,7 @@ def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
                      f"{m['fault_type']['macro_f1']:.3f} | {m['severity']['macro_f1']:.3f} | "
                      f"{m['location']['accuracy']:.3f} | "
                      + (f"{base[name]:.3f} |" if name in base else "not run (baseline=false) |"))
+    lines += _target_lines(metrics, evals, cfg)
     lines += [""]
     for name, (p, split) in evals.items():
         lines.append(f"![confusion {name}](confusion_{Path(p).stem}_{split}.png)")
