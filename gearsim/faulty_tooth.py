@@ -297,8 +297,11 @@ class FaultyTooth:
         M = self.centres.size
         depth = np.zeros(y.shape + (M,))
         cover = np.zeros(y.shape + (M,))
+        if len(self._spall_geo) == 1 and not isinstance(self._spall_geo[0][1].shape, str):
+            return self._depth_map_removal(y, *self._spall_geo[0])
         # (z_low, z_high, depth) at each height, extents on a last axis: one per analytic
-        # spall, one per cell of a depth map's row
+        # spall, one per cell of a depth map's row (the union's cost grows with the square of
+        # the extents: a lone depth map takes the direct way, _depth_map_removal)
         los, his, ds = [], [], []
         for y_c, s in self._spall_geo:
             if isinstance(s.shape, str):
@@ -329,6 +332,29 @@ class FaultyTooth:
             share = _strip_overlap(a, b, self.edges)                       # (..., 2n-1, M)
             depth = np.sum(share * piece_depth[..., None], axis=-2)
             cover = np.sum(share * piece_covered[..., None], axis=-2)
+        return depth, np.clip(cover, 0.0, 1.0)
+
+    def _depth_map_removal(self, y, y_c, s):
+        """:meth:`spall_removal` of one depth-map spall alone: each strip's mean depth and
+        wetted share from the map's cumulative sums along its row (linear in the map's
+        columns; its cells never overlap one another, so no union is needed)."""
+        m = s.shape
+        n_rows, n_cols = m.shape
+        row = np.floor((y - y_c + 0.5 * s.length) / s.length * n_rows).astype(int)
+        in_rows = (row >= 0) & (row < n_rows)
+        row = np.clip(row, 0, n_rows - 1)
+        col_edges = s.offset - 0.5 * s.width + s.width * np.arange(n_cols + 1) / n_cols
+        cum_d = np.concatenate([np.zeros((n_rows, 1)),
+                                np.cumsum(m, axis=1) * (s.width / n_cols)], axis=1)
+        cum_w = np.concatenate([np.zeros((n_rows, 1)),
+                                np.cumsum(m > 0, axis=1) * (s.width / n_cols)], axis=1)
+        at_d = np.stack([np.interp(self.edges, col_edges, cum_d[r]) for r in range(n_rows)])
+        at_w = np.stack([np.interp(self.edges, col_edges, cum_w[r]) for r in range(n_rows)])
+        dz = np.diff(self.edges)
+        strip_d = np.diff(at_d, axis=1) / dz * s.depth
+        strip_w = np.diff(at_w, axis=1) / dz
+        depth = np.where(in_rows[..., None], strip_d[row], 0.0)
+        cover = np.where(in_rows[..., None], strip_w[row], 0.0)
         return depth, np.clip(cover, 0.0, 1.0)
 
     def crack_boundary(self, y):

@@ -297,7 +297,7 @@ class GearPair:
         for tip, root in (("pinion", "gear"), ("gear", "pinion")):
             clearance = (self.operating_center_distance - getattr(self, tip).addendum_radius
                          - getattr(self, root).root_radius)
-            if clearance < 0.0:
+            if clearance < -1e-12 * self.operating_center_distance:  # rounding of a zero
                 raise ParameterError(
                     f"the {tip} tip reaches {-clearance:.6g} m into the {root} root circle "
                     f"(tip clearance = centre distance - {tip} addendum radius - {root} root "

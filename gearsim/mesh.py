@@ -311,6 +311,42 @@ def _body_self(member, roll, body, root_factor=1.0):
     return BodyCouplingModel.for_gear(member).self_compliance(roll, root_factor=root_factor)
 
 
+def _mapped_contact(source, contact, target) -> np.ndarray:
+    """The contact ``contact`` (n, slices, strips) of tooth ``source`` along the face, on the
+    strips of tooth ``target`` (n, its slices, its strips): the share of each target strip
+    that the source's spalls cover, from the overlap of the two teeth's strips (each face
+    centred on the mid-plane, z the same way on both; a face width or strip count of its own
+    on each tooth)."""
+    n = contact.shape[0]
+    e_s, e_t = source.edges, target.edges
+    overlap = np.clip(np.minimum(e_s[1:, None], e_t[None, 1:])
+                      - np.maximum(e_s[:-1, None], e_t[None, :-1]), 0.0, None)  # (M_s, M_t)
+    covered = (1.0 - contact.reshape(n, -1)) @ overlap / np.diff(e_t)
+    return (1.0 - np.clip(covered, 0.0, 1.0)).reshape(n, target.slices,
+                                                      target.strips_per_slice)
+
+
+def _line_contact(teeth, roll, contact_gap) -> dict:
+    """Per faulty tooth of a pair, the contact along the common contact line on its strips
+    (n, slices, strips): where either tooth's spall covers the line, neither tooth carries
+    load (its Hertz term, its torsion arm measured to the centre of what is left). A tooth
+    is left out (its own contact, all of it) when neither tooth has spalls."""
+    own = {name: ft.strip_contact(roll[name], contact_gap) for name, ft in teeth.items()
+           if ft is not None and ft.spalls}
+    out = {}
+    for name, ft in teeth.items():
+        if ft is None:
+            continue
+        mate = "gear" if name == "pinion" else "pinion"
+        line = own.get(name)
+        if mate in own:
+            mapped = _mapped_contact(teeth[mate], own[mate], ft)
+            line = mapped if line is None else np.minimum(line, mapped)
+        if line is not None:
+            out[name] = line
+    return out
+
+
 def _faulty_pair_compliances(pair: GearPair, teeth, position, body: str, nodes: int,
                              slices: int, contact_gap: float = 0.0):
     """Own compliance components of pairs with faulty teeth (slice model), shape of position.
@@ -329,13 +365,7 @@ def _faulty_pair_compliances(pair: GearPair, teeth, position, body: str, nodes: 
     per_slice = {}
     healthy = None
     contact = np.ones(position.shape + (S,))
-    # the contact line is one line across the face (z measured the same way on both gears):
-    # where either tooth's spall covers it, neither tooth carries load there
-    strips = {name: ft.strip_contact(roll[name], contact_gap) for name, ft in teeth.items()
-              if ft is not None and ft.spalls}
-    line = None
-    if len(strips) == 2:
-        line = np.minimum(strips["pinion"], strips["gear"])
+    lines = _line_contact(teeth, roll, contact_gap)
     for name in MEMBERS:
         member = getattr(pair, name)
         ft = teeth.get(name)
@@ -348,7 +378,7 @@ def _faulty_pair_compliances(pair: GearPair, teeth, position, body: str, nodes: 
             per_slice[f"{name}_torsion"] = np.zeros(position.shape + (S,))
             continue
         fc = ft.compliance(roll[name], nodes=nodes, contact_gap=contact_gap,
-                           strip_contact=line if line is not None else strips.get(name))
+                           strip_contact=lines.get(name))
         for c in TOOTH_COMPONENTS:
             per_slice[f"{name}_{c}"] = fc[c]
         contact = np.minimum(contact, fc["contact_fraction"])
@@ -415,11 +445,16 @@ def _pair_teeth(which: dict, slices):
     whose mate is healthy or uniformly faulty keeps one slice, whatever other teeth carry: a
     crack varying across the face elsewhere on the gears does not change a spall's stiffness
     (a partial-width spall in independent slices loses more stiffness than in the one-slice
-    model with its torsion term, docs/faults.md)."""
+    model with its torsion term, docs/faults.md). Both teeth get the strips per slice that
+    the pair's faults together need."""
     present = [ft for ft in which.values() if ft is not None]
     S = slices if slices is not None else max(ft.slices for ft in present)
-    return {m: (ft if ft is None or ft.slices == S else _faulty_tooth(ft.gear, ft.faults, S))
-            for m, ft in which.items()}, S
+    # both teeth resolve the face as finely as either's faults need: a spall on one tooth
+    # moves the load (and the torsion arm) on its mate too
+    m = FaultyTooth.strips_needed([f for ft in present for f in ft.faults], S)
+    return {k: (ft if ft is None or (ft.slices, ft.strips_per_slice) == (S, m)
+                else _faulty_tooth(ft.gear, ft.faults, S, m))
+            for k, ft in which.items()}, S
 
 
 _FAULTY_TOOTH_CACHE: "dict" = {}
@@ -434,14 +469,16 @@ def _fault_key(f):
     return (type(f).__name__, tuple(values))
 
 
-def _faulty_tooth(gear, faults, slices):
-    """A FaultyTooth, reused across calls (its fixed quadrature panels are cached inside it)."""
-    key = (gear, tuple(_fault_key(f) for f in faults), slices)
+def _faulty_tooth(gear, faults, slices, strips=None):
+    """A FaultyTooth, reused across calls (its fixed quadrature panels are cached inside it);
+    ``strips`` per slice, by default what its own faults need."""
+    strips = FaultyTooth.strips_needed(faults, slices) if strips is None else int(strips)
+    key = (gear, tuple(_fault_key(f) for f in faults), slices, strips)
     tooth = _FAULTY_TOOTH_CACHE.get(key)
     if tooth is None:
         if len(_FAULTY_TOOTH_CACHE) > 256:
             _FAULTY_TOOTH_CACHE.clear()
-        tooth = FaultyTooth(gear, faults, slices, FaultyTooth.strips_needed(faults, slices))
+        tooth = FaultyTooth(gear, faults, slices, strips)
         _FAULTY_TOOTH_CACHE[key] = tooth
     return tooth
 

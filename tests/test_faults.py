@@ -469,3 +469,39 @@ def test_depth_maps_join_the_union_of_the_spalls_across_the_face(pair):
                    offset=0.2e-3 + 1.5e-3)]
     assert np.allclose(tvms(pair, [full]).stiffness, tvms(pair, mixed).stiffness, rtol=1e-12,
                        atol=0)
+
+
+def test_mating_spalls_meet_on_the_face_not_on_the_strip_index():
+    # a 20 mm pinion against a 30 mm gear: strip k of one is not strip k of the other, so two
+    # spalls at the same place across the face cover the line once (the share left is the
+    # one spall's, 0.80; by strip index it was 0.783, off by more than the strips' resolution); a crack varying across the face on one
+    # tooth (40 strips) and a spall on the other (32) no longer fail to broadcast; a cracked
+    # tooth whose mate carries the spall measures its torsion arm to what is left of the line
+    from gearsim.mesh import _faulty_pair_compliances, _faulty_tooth, _pair_teeth
+    base = gearsim.preset("seed_validation")
+    pair = base.replace(pinion=base.pinion.replace(face_width=0.02),
+                        gear=base.gear.replace(face_width=0.03))
+    rp, rg = pair.pinion.pitch_radius, pair.gear.pitch_radius
+    pitch = np.array([pair.start_of_contact + 0.5 * pair.path_of_contact])
+
+    def share(faults_p, faults_g, slices=1):
+        teeth = {"pinion": _faulty_tooth(pair.pinion, tuple(faults_p), slices) if faults_p
+                 else None,
+                 "gear": _faulty_tooth(pair.gear, tuple(faults_g), slices) if faults_g
+                 else None}
+        which, s = _pair_teeth(teeth, slices)
+        comps, k, contact = _faulty_pair_compliances(pair, which, pitch, "improved", 24, s)
+        return comps, float(contact[0])
+
+    sp_p = Spall("pinion", 0, center=rp, length=3e-3, width=4e-3, depth=5e-4, offset=2e-3)
+    sp_g = Spall("gear", 0, center=rg, length=3e-3, width=4e-3, depth=5e-4, offset=2e-3)
+    _, alone = share([sp_p], [])
+    _, both = share([sp_p], [sp_g])
+    # (within the strips' resolution: a spall edge inside a strip of one face is spread over
+    # that strip when mapped onto the other's, here 0.796)
+    assert alone == pytest.approx(0.80, abs=1e-9) and both == pytest.approx(alone, abs=0.006)
+    crack = Crack("pinion", 0, depth=1e-3, front="linear")
+    share([sp_p, crack], [sp_g], slices=16)            # 40 and 32 strips: no error
+    cracked_gear = Crack("gear", 0, depth=1e-3)
+    comps, _ = share([sp_p], [cracked_gear])
+    assert comps["gear_torsion"][0] > 0                 # was 0: its arm to the full line

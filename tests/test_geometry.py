@@ -121,6 +121,11 @@ def test_overlapping_teeth_are_refused():
     for member in ("pinion", "gear"):  # on the involute whenever the tips clear the roots
         assert pair_ok.start_of_active_profile(member) >= max(reach.base_radius,
                                                               reach.root_radius)
+    # no tip clearance at all (addendum = dedendum) is allowed, whatever the rounding (96 of
+    # 210 such pairs were refused for 1e-17 m)
+    for z1, z2 in ((18, 37), (23, 59), (40, 40), (31, 47)):
+        GearPair(make_gear(teeth=z1, addendum_coefficient=1.0, dedendum_coefficient=1.0),
+                 make_gear(teeth=z2, addendum_coefficient=1.0, dedendum_coefficient=1.0))
     # a centre distance closer than zero backlash
     a0 = pair_ok.operating_center_distance
     GearPair(reach, reach, center_distance=a0 + 1e-4)

@@ -265,11 +265,15 @@ def test_several_slurm_tasks_without_torchrun_are_refused(monkeypatch):
     from train import distributed
     for key in ("WORLD_SIZE", "RANK", "LOCAL_RANK"):
         monkeypatch.delenv(key, raising=False)
-    monkeypatch.setenv("SLURM_NTASKS", "4")
+    monkeypatch.setenv("SLURM_STEP_NUM_TASKS", "4")
     with pytest.raises(ParameterError, match="SLURM started 4 tasks but WORLD_SIZE is not set"):
         distributed.setup(torch.device("cpu"))
     monkeypatch.setenv("WORLD_SIZE", "1")
     assert distributed.setup(torch.device("cpu")).world_size == 1
     monkeypatch.delenv("WORLD_SIZE")
-    monkeypatch.setenv("SLURM_NTASKS", "1")
+    monkeypatch.setenv("SLURM_STEP_NUM_TASKS", "1")
+    assert distributed.setup(torch.device("cpu")).world_size == 1
+    # the batch shell of an allocation of 4 tasks runs one process: not refused
+    monkeypatch.delenv("SLURM_STEP_NUM_TASKS")
+    monkeypatch.setenv("SLURM_NTASKS", "4")
     assert distributed.setup(torch.device("cpu")).world_size == 1

@@ -146,9 +146,11 @@ def setup(device: torch.device) -> Context:
     ``cuda:LOCAL_RANK`` with NCCL, anything else the CPU with gloo.
     """
     world = int(os.environ.get("WORLD_SIZE", "1"))
-    tasks = os.environ.get("SLURM_NTASKS", "1")
+    # the tasks of this srun step (not SLURM_NTASKS, the allocation's: one python -m train in
+    # the batch shell of an sbatch --ntasks=4 job is a single process)
+    tasks = os.environ.get("SLURM_STEP_NUM_TASKS", "1")
     if world <= 1 and "WORLD_SIZE" not in os.environ and tasks.isdigit() and int(tasks) > 1:
-        # several SLURM tasks that each start python -m train (tasks_per_node > 1 in a
+        # several tasks of one step that each start python -m train (tasks_per_node > 1 in a
         # submitit launcher, or srun without torchrun): each would be a rank 0 of its own,
         # all writing the same checkpoints
         raise ParameterError(
