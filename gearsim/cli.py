@@ -152,6 +152,17 @@ def _check_output_paths(files=(), plot=None) -> None:
                                  f"{', '.join(sorted(formats))}")
 
 
+def _read_faults(path):
+    """The faults of ``--faults`` (none without it), its warnings printed as warning lines."""
+    if not path:
+        return ()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        faults = load_faults(path)
+    _print_warnings(caught)
+    return faults
+
+
 def _print_warnings(caught) -> None:
     """Each distinct warning once, as ``warning: ...`` on stderr (a computation that calls
     the stiffness model twice warns twice)."""
@@ -162,7 +173,7 @@ def _print_warnings(caught) -> None:
 def _cmd_tvms(args) -> int:
     _check_output_paths([("--csv", args.csv)], args.plot)
     pair = apply_overrides(preset(args.preset), args.set or [])
-    faults = load_faults(args.faults) if args.faults else ()
+    faults = _read_faults(args.faults)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = mesh_stiffness(pair, faults=faults, body=args.body, hertz=args.hertz,
@@ -192,7 +203,7 @@ def _cmd_simulate(args) -> int:
         raise ParameterError(f"--save {args.save}: the signals are written as a NumPy .npz "
                              "archive; give a file name ending in .npz")
     pair = apply_overrides(preset(args.preset), args.set or [])
-    faults = load_faults(args.faults) if args.faults else ()
+    faults = _read_faults(args.faults)
     op = Operating(speed_rpm=args.rpm, load_torque=args.torque)
     fm = op.shaft_frequency * pair.pinion.teeth
     show_summary = args.summary or not (args.save or args.plot)
@@ -284,7 +295,7 @@ def _cmd_fem_check(args) -> int:
                 raise ParameterError(f"{option} sets up a --preset sweep; --report alone runs "
                                      "its own fixed studies: add --preset, or leave it out")
     if args.preset:  # the faults are read before any study runs
-        faults = load_faults(args.faults) if args.faults else ()
+        faults = _read_faults(args.faults)
     if args.report:
         from .fem.report import write_fem_report
         path = write_fem_report(args.report, figures=args.figures)

@@ -178,3 +178,13 @@ def test_a_warning_is_printed_once_as_a_warning_line(tmp_path):
     lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("warning: spall on pinion tooth 0 lies "
                                                    "outside the active profile")
+
+
+def test_an_empty_fault_file_is_a_warning_line_and_a_healthy_pair(tmp_path):
+    f = tmp_path / "none.yaml"
+    f.write_text("# nothing yet\n")
+    out = run_cli("tvms", "--preset", "seed_dynamics", "--faults", str(f), "--summary")
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.strip() == f"warning: --faults: {f} lists no faults: a healthy pair"
+    healthy = run_cli("tvms", "--preset", "seed_dynamics", "--summary")
+    assert json.loads(out.stdout) == json.loads(healthy.stdout)
