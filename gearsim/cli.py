@@ -281,17 +281,11 @@ def _cmd_fem_check(args) -> int:
             raise ParameterError("--preset is required (unless --report is given)")
         # the report runs its own fixed studies: a sweep's options without a --preset sweep
         # would be ignored
-        for option, value, default in (("--faults", args.faults, None),
-                                       ("--member", args.member, "both"),
-                                       ("--points", args.points, 20),
-                                       ("--mesh-size", args.mesh_size, None),
-                                       ("--plane", args.plane, "stress"),
-                                       ("--measure", args.measure, "section"),
-                                       ("--teeth", args.teeth, None),
-                                       ("--sides", args.sides, "fixed"),
-                                       ("--plot", args.plot, None),
-                                       ("--summary", args.summary, False)):
-            if value != default:
+        defaults = vars(build_parser().parse_args(["fem-check"]))  # argparse's, not copies
+        for key in ("faults", "member", "points", "mesh_size", "plane", "measure", "teeth",
+                    "sides", "plot", "summary"):
+            option = f"--{key.replace('_', '-')}"
+            if getattr(args, key) != defaults[key]:
                 raise ParameterError(f"{option} sets up a --preset sweep; --report alone runs "
                                      "its own fixed studies: add --preset, or leave it out")
     if args.preset:  # the faults are read before any study runs
