@@ -1,6 +1,7 @@
 """How detectable are a dataset's faults at all? An upper bound from the healthy twin.
 
-``python -m datagen.detectability [--plot FILE.png] [--json FILE.json] [--nearest] [OVERRIDE ...]``
+``python -m datagen.detectability [--plot FILE.png] [--json FILE.json] [--nearest] [--severity]
+[OVERRIDE ...]``
 
 For every faulty instance of a dataset config (the same Hydra overrides as ``python -m
 datagen``), the instance is simulated twice: as drawn, and as its *healthy twin* (the same
@@ -39,6 +40,15 @@ thousand times cheaper), so the vibration of the refitted fault is near the comp
 nearest, not the nearest itself: the oracle error against it is still a lower bound on a
 classifier's error on those windows (a classifier must tell the composite from that spall too),
 and a tighter one than the twin's wherever the refit comes closer.
+
+The severity is bounded alike. With ``--severity`` every faulty instance is also simulated
+with its *nearest other severity* (:func:`nearest_at_severity`): its faults with their sizes
+refitted within the ranges of the severity above and of the one below (a crack's angle and a
+spall's centre free as the scenario draws them), the nearer of the two in stiffness. The
+levels' ranges touch, and a crack's depth trades against its angle (a deeper crack at a
+smaller angle to the centreline weakens the tooth like a shallower one at a larger angle), so
+for many instances a fault of another severity is near. The larger of the oracle's errors
+against the healthy twin and against this fault is the window's *severity oracle error*.
 
 Noise-free domains (``snr_db`` null and no ADC) give ``d' = inf``: there the limit is the
 nuisance variation, which this bound does not measure.
@@ -107,15 +117,20 @@ def _contact_angles(pair, faults, points_per_mesh):
     return (c[hit][:, None] * pair.mesh_angle + local[None]).ravel()
 
 
-def _refit_bounds(scenario, fault, gear, active_radius):
+def _refit_bounds(scenario, fault, gear, active_radius, level=None):
     """Names and (low, high) ranges of the refitted parameters of one fault: the scenario's
-    ranges over every severity (the spall centre anywhere on the active flank)."""
+    ranges over every severity (the spall centre anywhere on the active flank), or with
+    ``level`` (1, 2, 3) the size ranges of that severity alone (a crack's depth; a spall's
+    length, width and depth), its crack angle and spall centre still free."""
     def span(levels):
         v = np.asarray(levels, dtype=float)
+        if level is not None:
+            v = v[int(level) - 1]
         return float(v.min()), float(v.max())
     if isinstance(fault, Crack):
+        angle = np.asarray(scenario.crack_angle_deg, dtype=float)
         return {"depth": span(scenario.crack_depth),
-                "angle": tuple(math.radians(a) for a in span(scenario.crack_angle_deg))}
+                "angle": (math.radians(float(angle.min())), math.radians(float(angle.max())))}
     lo, hi = span(scenario.spall_width_fraction)
     return {"center": (float(active_radius), float(gear.addendum_radius)),
             "length": span(scenario.spall_length),
@@ -157,24 +172,79 @@ def nearest_single_type(pair, target, start, scenario, body: str = "improved",
         (dimensionless): the share of the target's stiffness signature that faults of this
         type on these teeth cannot produce.
     """
-    import dataclasses
-
-    from scipy.optimize import minimize
-
     start = tuple(start)
     if not start or len({type(f) for f in start}) != 1 or not isinstance(start[0],
                                                                         (Crack, Spall)):
         raise ParameterError("start must be one or more faults, all cracks or all spalls")
-    angles = _contact_angles(pair, tuple(target) + start, points_per_mesh)
+    ranges = [_refit_bounds(scenario, f, getattr(pair, f.member),
+                            pair.start_of_active_profile(f.member)) for f in start]
+    return _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations)
+
+
+def nearest_at_severity(pair, faults, level: int, scenario, body: str = "improved",
+                        points_per_mesh: int = 40, max_evaluations: int = 300):
+    """The fault set ``faults`` with every fault's size refitted within the ranges of severity
+    ``level``, so that the mesh stiffness comes nearest that of ``faults`` as drawn.
+
+    The faults keep their types, teeth, crack fronts, spall offsets and shapes; a crack's depth
+    (within ``scenario.crack_depth[level - 1]``) and angle (the whole ``crack_angle_deg``), a
+    spall's length, width and depth (within the level's ranges) and centre radius (anywhere on
+    the active flank) are refitted, as in :func:`nearest_single_type`.
+
+    Parameters
+    ----------
+    pair : GearPair
+    faults : sequence of Crack and Spall
+        The fault set as drawn, e.g. one instance's faults at its own severity.
+    level : {1, 2, 3}
+        The severity whose size ranges the refit keeps to.
+    scenario : mapping
+        The dataset scenario (``conf/scenario``).
+    body, points_per_mesh, max_evaluations
+        As in :func:`nearest_single_type`.
+
+    Returns
+    -------
+    (tuple of faults, float)
+        The refitted faults and the relative RMS residual ``||k_fit - k|| / ||k - k_healthy||``
+        over the fitted angles (dimensionless): 0 where a fault of that severity gives the same
+        stiffness (a size on the boundary of the two levels, or a depth traded against a crack
+        angle). A spall widened past its place across the face has its offset clipped to
+        keep it on the face; where no fault of that severity fits on the tooth at all (a
+        spall too long for the flank), ``faults`` as given and ``inf``.
+    """
+    faults = tuple(faults)
+    if not faults or not all(isinstance(f, (Crack, Spall)) for f in faults):
+        raise ParameterError("faults must be one or more Crack or Spall objects")
+    n_levels = len(scenario.crack_depth)
+    if isinstance(level, bool) or int(level) != level or not 1 <= int(level) <= n_levels:
+        raise ParameterError(f"level must be a severity of the scenario, 1 to {n_levels}, got "
+                             f"{level!r}")
+    ranges = [_refit_bounds(scenario, f, getattr(pair, f.member),
+                            pair.start_of_active_profile(f.member), level=int(level))
+              for f in faults]
+    return _refit(pair, faults, faults, ranges, body, points_per_mesh, max_evaluations)
+
+
+def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations):
+    """Nelder-Mead over the parameters of ``start`` named in ``ranges`` (one mapping of name
+    to (low, high) per fault), scaled to [0, 1], towards the mesh stiffness of ``target``;
+    started from ``start``'s own values clipped into the ranges. Returns the refitted faults
+    and the relative RMS residual of :func:`nearest_single_type`."""
+    import dataclasses
+
+    from scipy.optimize import minimize
+
+    angles = _contact_angles(pair, tuple(target) + tuple(start), points_per_mesh)
     k_target = mesh_stiffness(pair, target, body=body, angles=angles).stiffness
     k_healthy = mesh_stiffness(pair, (), body=body, angles=angles).stiffness
     scale = float(np.sum((k_target - k_healthy) ** 2))
     if scale == 0.0:
         raise ParameterError("target has no stiffness signature on the fitted angles")
-    ranges = [_refit_bounds(scenario, f, getattr(pair, f.member),
-                            pair.start_of_active_profile(f.member)) for f in start]
     # a parameter whose range is one value (e.g. crack_angle_deg: [45, 45]) is not refitted
     names = [(i, name) for i, r in enumerate(ranges) for name in r if r[name][1] > r[name][0]]
+    fixed = [{name: r[name][0] for name in r if r[name][1] <= r[name][0]} for r in ranges]
+    start = tuple(dataclasses.replace(f, **c) if c else f for f, c in zip(start, fixed))
     if not names:
         k = mesh_stiffness(pair, start, body=body, angles=angles).stiffness
         return start, math.sqrt(float(np.sum((k - k_target) ** 2)) / scale)
@@ -186,14 +256,25 @@ def nearest_single_type(pair, target, start, scenario, body: str = "improved",
         changes = [{} for _ in start]
         for (i, name), v in zip(names, values):
             changes[i][name] = float(v)
+        for f, c in zip(start, changes):
+            if isinstance(f, Spall) and "width" in c:  # a wider spall kept on the face: its
+                free = 0.5 * (getattr(pair, f.member).face_width - c["width"])  # offset
+                c["offset"] = float(np.clip(f.offset, -free, free))  # clipped to the edge
         return tuple(dataclasses.replace(f, **c) for f, c in zip(start, changes))
+
+    def invalid(u):  # outside the tooth (a spall past the tip or the root): no fault
+        try:
+            faults_at(u)
+            return False
+        except ParameterError:
+            return True
 
     def objective(u):
         outside = float(np.sum(np.clip(u - 1.0, 0, None) ** 2 + np.clip(-u, 0, None) ** 2))
         try:
             k = mesh_stiffness(pair, faults_at(u), body=body, angles=angles).stiffness
         except ParameterError:  # a spall off the tooth: worse than any fault on it
-            return 10.0 + outside
+            return _INVALID + outside
         return float(np.sum((k - k_target) ** 2)) / scale + outside
 
     u0 = np.clip(np.array([(getattr(start[i], n) - lo_) / (hi_ - lo_)
@@ -207,10 +288,18 @@ def nearest_single_type(pair, target, start, scenario, body: str = "improved",
     fun = objective(u)
     if fun > fun0:  # never worse than the start
         u, fun = u0, fun0
+    if fun >= _INVALID or invalid(u):  # no fault of these ranges on these teeth
+        return start, math.inf
     return faults_at(u), math.sqrt(fun)
 
 
-def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False) -> dict:
+#: the objective of a refit whose faults do not fit on the tooth (above any real residual,
+#: which is at most about 1 squared)
+_INVALID = 10.0
+
+
+def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False,
+                      severity: bool = False) -> dict:
     """Matched-filter detection index ``d'`` of every window of every faulty instance.
 
     Parameters
@@ -222,6 +311,12 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
     nearest : bool
         Also against the nearest spall and the nearest crack of every crack + spall instance
         (:func:`nearest_single_type`; about two seconds of fitting per instance).
+    severity : bool
+        Also against the *nearest other severity* of every faulty instance: its faults with
+        their sizes refitted within the ranges of the severity above and of the one below
+        (:func:`nearest_at_severity`), the nearer in stiffness simulated on the same instance.
+        The oracle error against it bounds the confusion of this severity with that one, as
+        the twins bound the fault type (a few seconds of fitting per instance).
 
     Returns
     -------
@@ -231,7 +326,8 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
         crack twin of a crack + spall instance; NaN on the other windows), with ``nearest``
         ``d_prime_vs_nearest_spall`` and ``d_prime_vs_nearest_crack`` and the stiffness fits'
         relative residuals ``nearest_spall_residual`` and ``nearest_crack_residual`` (NaN
-        likewise), ``fault_type``,
+        likewise), with ``severity`` ``d_prime_vs_other_severity``, its stiffness residual
+        ``other_severity_residual`` and its severity ``other_severity``, ``fault_type``,
         ``severity``, ``location`` (label codes of ``docs/dataset.md``), ``instance_id``,
         ``signature_rms`` and ``noise_rms`` (m/s^2).
     """
@@ -252,14 +348,22 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
     twin_keys = ("d_prime_vs_spall", "d_prime_vs_crack")
     if nearest:
         twin_keys += ("d_prime_vs_nearest_spall", "d_prime_vs_nearest_crack")
+    if severity:
+        twin_keys += ("d_prime_vs_other_severity",)
     out = {key: [] for key in ("d_prime", *twin_keys, "fault_type", "severity", "location",
                                "instance_id", "signature_rms", "noise_rms")}
     if nearest:
         out["nearest_spall_residual"], out["nearest_crack_residual"] = [], []
+    if severity:
+        out["other_severity_residual"], out["other_severity"] = [], []
+    n_levels = len(cfg.scenario.crack_depth)
     composite = FAULT_TYPES.index("crack_spall")
     for band, members in groups.items():
-        cases, rows = [], []  # rows: per member, its faulty, healthy, spall and crack twin rows
+        cases, rows = [], []  # rows: per member, the row in cases of its faulty instance,
+        # healthy twin, then spall and crack twin, nearest spall and crack, other severity
+        # (None where it has no such alternative)
         residuals = {}  # per member: the nearest spall's and crack's stiffness residuals
+        other = {}  # per member: the nearest other severity's residual and level
         for k in members:
             it = insts[k][1]
             base = {"operating": it["operating"], "parameters": it["parameters"],
@@ -273,8 +377,25 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
                                                 body=cfg.body) for twin in twins[2:4]]
                     twins += [f for f, _ in fits]
                     residuals[k] = [r for _, r in fits]
-            rows.append(range(len(cases), len(cases) + len(twins)))
-            cases += [{**base, "faults": f} for f in twins]
+            if severity:
+                while len(twins) < 4 + 2 * nearest:  # its column comes after the others
+                    twins.append(None)
+                level = it["labels"]["severity"]
+                fits = [(nearest_at_severity(pair, it["faults"], lv, cfg.scenario,
+                                             body=cfg.body), lv)
+                        for lv in (level - 1, level + 1) if 1 <= lv <= n_levels]
+                fits = [fit for fit in fits if math.isfinite(fit[0][1])]
+                if fits:
+                    (faults, residual), lv = min(fits, key=lambda fit: fit[0][1])
+                    twins.append(faults)
+                    other[k] = (residual, lv)
+                else:  # one severity, or none other fits on the tooth: no alternative
+                    twins.append(None)
+                    other[k] = (math.nan, 0)
+            rows.append([None if f is None else len(cases) + sum(g is not None
+                                                                  for g in twins[:r])
+                         for r, f in enumerate(twins)])
+            cases += [{**base, "faults": f} for f in twins if f is not None]
         res = simulate_batch(pair, cases, duration=record / cfg.sample_rate,
                              sample_rate=cfg.sample_rate, transient=cfg.transient,
                              body=cfg.body, grid_speed_range=band,
@@ -290,12 +411,17 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
                 d, energy = _index(faulty[window], healthy[window], var)
                 out["d_prime"].append(d)
                 for r, key in enumerate(twin_keys, start=2):
-                    out[key].append(_index(faulty[window], x[rows[j][r]][window], var)[0]
-                                    if len(rows[j]) > r else math.nan)
+                    row = rows[j][r] if len(rows[j]) > r else None
+                    out[key].append(math.nan if row is None
+                                    else _index(faulty[window], x[row][window], var)[0])
                 if nearest:
                     res = residuals.get(k, (math.nan, math.nan))
                     out["nearest_spall_residual"].append(res[0])
                     out["nearest_crack_residual"].append(res[1])
+                if severity:
+                    res, lv = other[k]
+                    out["other_severity_residual"].append(res)
+                    out["other_severity"].append(lv)
                 out["signature_rms"].append(math.sqrt(energy / S))
                 out["noise_rms"].append(math.sqrt(var))
                 for key in ("fault_type", "severity", "location"):
@@ -307,20 +433,33 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
 TWINS = ("spall", "crack", "nearest_spall", "nearest_crack")
 """The alternatives of a crack + spall: its spall and crack twins, its nearest spall and crack."""
 
+ALTERNATIVES = TWINS + ("other_severity",)
+"""Every alternative a window is measured against besides the healthy twin: the twins of a
+crack + spall and, for every faulty window, its nearest fault of another severity."""
+
 
 def _twin_columns(d: dict, k) -> dict:
-    """Median d' and mean oracle error against each alternative of :data:`TWINS` that ``d``
-    holds, on windows ``k`` (NaN where none of them is a crack + spall window)."""
+    """Median d' and mean oracle error against each alternative of :data:`ALTERNATIVES` that
+    ``d`` holds, on windows ``k`` (NaN where none of them has it: the twins on windows that are
+    not a crack + spall), with the median stiffness residual of the refitted ones; and with
+    the other severity the *severity oracle error*, per window the larger of its errors
+    against the healthy twin and against the other severity (a severity classifier confuses
+    the window with either)."""
     out = {}
-    for twin in (t for t in TWINS if f"d_prime_vs_{t}" in d):
+    for twin in (t for t in ALTERNATIVES if f"d_prime_vs_{t}" in d):
         dp = d[f"d_prime_vs_{twin}"][k]
         dp = dp[~np.isnan(dp)]
         out[f"median_d_prime_vs_{twin}"] = float(np.median(dp)) if dp.size else math.nan
         out[f"oracle_error_vs_{twin}"] = float(np.mean(ndtr(-dp / 2))) if dp.size else math.nan
-        if twin.startswith("nearest_"):
+        if f"{twin}_residual" in d:
             res = d[f"{twin}_residual"][k]
             res = res[~np.isnan(res)]
             out[f"median_{twin}_residual"] = float(np.median(res)) if res.size else math.nan
+    if "d_prime_vs_other_severity" in d:
+        other, healthy = d["d_prime_vs_other_severity"][k], d["d_prime"][k]
+        ok = ~np.isnan(other)
+        out["severity_oracle_error"] = (float(np.mean(np.maximum(
+            ndtr(-other[ok] / 2), ndtr(-healthy[ok] / 2)))) if ok.any() else math.nan)
     return out
 
 
@@ -353,19 +492,24 @@ def summarise(d: dict) -> list:
 
 
 def table(rows) -> str:
-    """The rows as a Markdown table (the nearest spall and crack where the rows have them:
-    their stiffness residual, median d' and oracle error)."""
+    """The rows as a Markdown table (the nearest spall and crack, and the nearest other
+    severity, where the rows have them: their stiffness residual, median d' and oracle error;
+    with the other severity also the severity oracle error)."""
     nearest = bool(rows) and "median_d_prime_vs_nearest_spall" in rows[0]
+    severity = bool(rows) and "median_d_prime_vs_other_severity" in rows[0]
     lines = ["| fault type | severity | windows | median d' | d' < 4.65 | oracle error | "
              "median signature / noise (RMS) | median d' against the spall twin | oracle error "
              "| median d' against the crack twin | oracle error |"
              + (" nearest spall: stiffness residual | median d' | oracle error | nearest "
-                "crack: stiffness residual | median d' | oracle error |" if nearest else ""),
-             "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" * 6 if nearest else "")]
+                "crack: stiffness residual | median d' | oracle error |" if nearest else "")
+             + (" other severity: stiffness residual | median d' | oracle error | severity "
+                "oracle error |" if severity else ""),
+             "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" * 6 if nearest else "")
+             + ("---|" * 4 if severity else "")]
 
     def twin(r, name):
         residual = (f"{r[f'median_{name}_residual']:.3g} | "
-                    if name.startswith("nearest_") else "")
+                    if f"median_{name}_residual" in r else "")
         if math.isnan(r.get(f"median_d_prime_vs_{name}", math.nan)):
             return " | | " if residual else " | "
         return (f"{residual}{r[f'median_d_prime_vs_{name}']:.3g} | "
@@ -378,7 +522,9 @@ def table(rows) -> str:
                      f"{100 * r['oracle_error']:.1f} % | {r['median_signature_to_noise']:.3g} | "
                      f"{twin(r, 'spall')} | {twin(r, 'crack')} |"
                      + (f" {twin(r, 'nearest_spall')} | {twin(r, 'nearest_crack')} |"
-                        if nearest else ""))
+                        if nearest else "")
+                     + (f" {twin(r, 'other_severity')} | "
+                        f"{100 * r['severity_oracle_error']:.1f} % |" if severity else ""))
     return "\n".join(lines)
 
 
@@ -431,9 +577,11 @@ def main(argv=None) -> int:
     p.add_argument("--json", help="rows and settings as JSON")
     p.add_argument("--nearest", action="store_true", help="also against the nearest spall and "
                    "crack of every crack + spall (a stiffness fit each, about 2 s)")
+    p.add_argument("--severity", action="store_true", help="also against the nearest fault of "
+                   "another severity of every faulty instance (two stiffness fits each)")
     a = p.parse_args(argv)
     cfg = _compose(a.overrides)
-    d = detection_indices(cfg, nearest=a.nearest)
+    d = detection_indices(cfg, nearest=a.nearest, severity=a.severity)
     rows = summarise(d)
     print(f"domain {cfg.domain.name}, {cfg.n_instances} instances, windows of "
           f"{cfg.window_samples} samples at {cfg.sample_rate:g} Hz")

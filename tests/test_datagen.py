@@ -533,14 +533,14 @@ def test_speed_bands_hold_each_instance_on_a_narrow_grid(tmp_path):
         assert a in edges and b in edges
 
 
-def _detectability(*overrides, nearest=False):
+def _detectability(*overrides, nearest=False, severity=False):
     from datagen.detectability import detection_indices
     from _datasets import compose_datagen
     cfg = compose_datagen("unused.h5", "n_instances=6", "windows_per_instance=2",
                           "window_samples=1024", "record_duration=0.1", "transient=0.02",
                           "scenario.fault_type_probabilities={healthy: 0.0, crack: 0.5, "
                           "spall: 0.5, crack_spall: 0.0}", "domain.adc_bits=null", *overrides)
-    return detection_indices(cfg, nearest=nearest)
+    return detection_indices(cfg, nearest=nearest, severity=severity)
 
 
 def test_detection_index_scales_with_snr_and_severity():
@@ -702,6 +702,72 @@ def test_detectability_against_the_nearest_spall_and_crack(simulated):
         assert np.all(np.isnan(d[key][~both])) and np.all(d[key][both] > 0)
     text = table(summarise(d))
     assert "nearest spall" in text
+    assert len({line.count("|") for line in text.splitlines()}) == 1
+
+
+def test_nearest_at_severity_trades_a_crack_depth_against_its_angle():
+    # the levels' ranges touch: a crack just below the level-1/2 boundary has a level-2 twin
+    # at the boundary; and a 1 mm crack at 35 deg (level 2) weakens the tooth like a level-1
+    # crack at a larger angle (the depth-angle trade that bounds the severity)
+    import math
+
+    from omegaconf import OmegaConf
+
+    import gearsim
+    from datagen.detectability import nearest_at_severity
+    scenario = OmegaConf.load(ROOT / "conf" / "scenario" / "default.yaml")
+    pair = gearsim.preset("seed_dynamics")
+    near = gearsim.Crack("pinion", 2, depth=0.79e-3, angle=math.radians(45))
+    (fit,), residual = nearest_at_severity(pair, [near], 2, scenario)
+    assert 0.8e-3 <= fit.depth <= 1.5e-3 and residual < 0.03
+    deep = gearsim.Crack("pinion", 2, depth=1.0e-3, angle=math.radians(35))
+    (fit,), residual = nearest_at_severity(pair, [deep], 1, scenario)
+    assert 0.3e-3 <= fit.depth <= 0.8e-3 and math.degrees(fit.angle) > 40
+    assert residual < 0.03
+    # far from any boundary at that angle, a level-3 crack is not near level 1
+    (fit,), far = nearest_at_severity(pair, [gearsim.Crack("pinion", 2, depth=2.3e-3,
+                                                           angle=math.radians(55))], 2,
+                                      scenario)
+    assert far > 0.1 and fit.depth <= 1.5e-3
+    # a spall refitted into a wider level stays on the face: its offset is clipped
+    spall = gearsim.Spall("gear", 4, center=pair.gear.pitch_radius, length=0.8e-3,
+                          width=0.15 * pair.gear.face_width, depth=0.2e-3,
+                          offset=0.4 * pair.gear.face_width)
+    (fit,), residual = nearest_at_severity(pair, [spall], 3, scenario)
+    assert 0.35 * pair.gear.face_width <= fit.width <= 0.5 * pair.gear.face_width
+    assert abs(fit.offset) <= 0.5 * (pair.gear.face_width - fit.width) + 1e-15
+    assert 2e-3 <= fit.length <= 3e-3 and 0.6e-3 <= fit.depth <= 1e-3
+    assert 0 < residual < math.inf
+    for level in (0, 4, True, 1.5):
+        with pytest.raises(gearsim.ParameterError, match="level must be"):
+            nearest_at_severity(pair, [deep], level, scenario)
+
+
+def test_detectability_against_the_nearest_other_severity(simulated):
+    """With ``severity`` every faulty instance also gets its faults refitted within an
+    adjacent severity; the severity oracle error is the larger of its two errors."""
+    from scipy.special import ndtr
+    from datagen.detectability import summarise, table
+    d = _detectability("domain.snr_db=[20,20]", "n_instances=4",
+                       "scenario.severity_probabilities=[0.5,0.5,0]", severity=True)
+    assert d["d_prime"].size == 8
+    assert np.all(np.abs(d["other_severity"] - d["severity"]) == 1)
+    assert np.all(np.isfinite(d["d_prime_vs_other_severity"]))
+    assert np.all(d["other_severity_residual"] >= 0)
+    for batch in simulated:  # drawn, healthy, two empty twin places, then the other severity
+        assert len(batch) % 3 == 0
+        for i in range(0, len(batch), 3):
+            drawn, other = batch[i], batch[i + 2]
+            assert batch[i + 1] == ()
+            assert [(type(f), f.member, f.tooth) for f in other] == [
+                (type(f), f.member, f.tooth) for f in drawn]
+            assert other != drawn
+    rows = summarise(d)
+    assert rows[-1]["severity_oracle_error"] == pytest.approx(float(np.mean(np.maximum(
+        ndtr(-d["d_prime"] / 2), ndtr(-d["d_prime_vs_other_severity"] / 2)))))
+    assert rows[-1]["severity_oracle_error"] >= rows[-1]["oracle_error"]
+    text = table(rows)
+    assert "other severity" in text
     assert len({line.count("|") for line in text.splitlines()}) == 1
 
 
