@@ -195,6 +195,33 @@ def _check_fault_ranges(cfg, pair) -> None:
                                          f"{member_name}): {exc}") from None
 
 
+DASK_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")
+"""Protocols of a scheduler address that ``dask.address`` accepts (no scheme: tcp)."""
+
+
+def check_dask_address(address) -> None:
+    """``dask.address`` must be ``[SCHEME://]HOST:PORT``, the scheme one of
+    :data:`DASK_SCHEMES`, the host a name, an IPv4 address or a bracketed IPv6 one, the port
+    1 to 65535 (or ``inproc://...``, a scheduler in this process); ParameterError otherwise
+    (checked before anything is written: a Dask client
+    built on a malformed address cannot be closed and hangs the process at exit)."""
+    import re
+
+    text = str(address)
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    if scheme == "inproc" and isinstance(address, str) and rest:
+        return  # a scheduler in this very process (processes=False), e.g. in a notebook
+    m = re.fullmatch(r"(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.\-]+):([0-9]{1,5})", rest)
+    if (not isinstance(address, str) or scheme not in DASK_SCHEMES or m is None
+            or not 1 <= int(m.group(2)) <= 65535):
+        raise ParameterError(f"dask.address must be [SCHEME://]HOST:PORT with the scheme one "
+                             f"of {', '.join(DASK_SCHEMES)} and a port 1 to 65535 (e.g. "
+                             f"tcp://10.0.0.5:8786), or null for a local cluster; got "
+                             f"{address!r}")
+
+
 def validate(cfg) -> None:
     """Check ranges and probabilities of a composed config; ParameterError names the field."""
     from .sampling import build_pair
@@ -213,6 +240,12 @@ def validate(cfg) -> None:
         raise ParameterError(f"dask.n_workers must be >= 1, got {cfg.dask.n_workers}")
     if not cfg.dask.connect_timeout > 0:
         raise ParameterError(f"dask.connect_timeout must be > 0 s, got {cfg.dask.connect_timeout}")
+    if cfg.dask.address is not None:
+        check_dask_address(cfg.dask.address)
+        if cfg.dask.n_workers is not None:
+            raise ParameterError("dask.n_workers sizes the local cluster started without "
+                                 "dask.address; with a scheduler at dask.address its workers "
+                                 "are whatever joined it: set one of the two")
     if cfg.shard_size < 1:
         raise ParameterError(f"shard_size must be >= 1, got {cfg.shard_size}")
     if cfg.windows_per_instance < 1:

@@ -44,19 +44,58 @@ def shard_task(cfg_yaml: str, shard: int, parts):
     return None
 
 
+async def _identify(address: str, timeout: float):
+    """What answers at ``address``: the reply to an ``identity`` request, within ``timeout`` s
+    in all (connection, handshake and reply)."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def ask():
+        comm = await connect(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    return await asyncio.wait_for(ask(), timeout)
+
+
 def _connect(address: str, timeout: float):
+    """A client of the scheduler at ``address``, or a ParameterError naming ``dask.address``.
+
+    The address is asked who it is first, under ``timeout`` in all: a ``Client`` has no
+    deadline of its own where something other than a scheduler accepts the connection (a
+    dashboard port, another service), and one that fails in its constructor hangs the process
+    when it is collected."""
+    import asyncio
+
     from distributed import Client
 
-    try:
-        return Client(address, timeout=timeout, set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        raise ParameterError(
+    def unreachable(why):
+        return ParameterError(
             f"dask.address {address!r}: no Dask scheduler answered within {timeout:g} s "
-            f"(dask.connect_timeout; {type(exc).__name__}: {exc}); start one with `dask "
-            "scheduler`, or leave dask.address unset for a local cluster") from None
+            f"(dask.connect_timeout; {why}); start one with `dask scheduler`, or leave "
+            "dask.address unset for a local cluster")
+
+    try:
+        reply = asyncio.run(_identify(address, timeout))
+    except (OSError, TimeoutError, asyncio.TimeoutError) as exc:
+        raise unreachable(f"{type(exc).__name__}: {exc}") from None
     except ValueError as exc:
         raise ParameterError(f"dask.address {address!r} is not a scheduler address "
                              f"(tcp://HOST:PORT): {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - whatever a foreign service answers with
+        raise unreachable(f"the reply was not a scheduler's: {type(exc).__name__}: "
+                          f"{exc}") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
+        raise unreachable(f"what answers is not a Dask scheduler but {kind!r}")
+    try:
+        return Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        raise unreachable(f"{type(exc).__name__}: {exc}") from None
 
 
 def _local_cluster(n_workers: int):
@@ -91,11 +130,19 @@ def map_shards(cfg, todo, parts: Path, done) -> None:
     try:
         from dask.base import tokenize
         from distributed import as_completed
-        from distributed.client import FutureCancelledError
+        from distributed.comm.core import CommClosedError
         from distributed.scheduler import KilledWorker
     except ImportError:
         raise ParameterError("executor=dask needs dask and distributed: pip install -e "
                              "'.[scale]' (or choose executor=processes)") from None
+    import asyncio
+    import concurrent.futures
+    cancelled = (concurrent.futures.CancelledError, asyncio.CancelledError)
+    try:  # distributed >= 2024.6 (dask/distributed#8705); before it, the two above
+        from distributed.client import FutureCancelledError
+        cancelled += (FutureCancelledError,)
+    except ImportError:
+        pass
     if not todo:
         return
     d = cfg.dask
@@ -110,7 +157,9 @@ def map_shards(cfg, todo, parts: Path, done) -> None:
             client = _connect(str(d.address), float(d.connect_timeout))
             stack.callback(client.close)
             n = len(client.nthreads())
-            print(f"dask: scheduler {d.address}, {n} workers now", file=sys.stderr)
+            print(f"dask: scheduler {d.address}, {n} workers now"
+                  + ("; the shards wait for workers to join" if n == 0 else ""),
+                  file=sys.stderr)
         else:
             cluster, client = _local_cluster(int(d.n_workers or cfg.workers))
             stack.callback(cluster.close)
@@ -139,14 +188,27 @@ def map_shards(cfg, todo, parts: Path, done) -> None:
                     f"shard {s}: Dask workers died while running it too many times "
                     f"(distributed.scheduler.allowed-failures): {exc}; the shards done so far "
                     "are kept, run the same command again to resume") from None
-            except FutureCancelledError:
+            except cancelled:
                 raise ParameterError(f"shard {s}: the Dask task was cancelled (scheduler "
                                      "restarted or client lost); run again to resume") from None
+            except CommClosedError as exc:
+                raise ParameterError(f"shard {s}: the connection to the Dask scheduler was "
+                                     f"lost ({exc}); the shards done so far are kept, run the "
+                                     "same command again to resume") from None
             except OSError as exc:
-                raise ParameterError(
-                    f"shard {s}: a Dask worker could not write under {target}: {exc}; with "
-                    "dask.write=workers that folder must be on a filesystem every worker "
-                    "shares (or use dask.write=client)") from None
+                if on_workers:
+                    raise ParameterError(
+                        f"shard {s}: a Dask worker could not write under {target}: {exc}; "
+                        "with dask.write=workers that folder must be on a filesystem every "
+                        "worker shares (or use dask.write=client)") from None
+                raise ParameterError(f"shard {s}: the task failed on a Dask worker: "
+                                     f"{type(exc).__name__}: {exc}") from None
+            except ParameterError as exc:  # a config a worker refused: as the processes say
+                raise ParameterError(f"shard {s}: {exc}") from None
+            except Exception as exc:  # noqa: BLE001 - raised in the task, on a worker
+                raise ParameterError(f"shard {s}: the task failed on a Dask worker: "
+                                     f"{type(exc).__name__}: {exc}; the shards done so far "
+                                     "are kept, run the same command again to resume") from None
             if on_workers:
                 if not _shard_valid(parts / f"shard_{s:05d}.h5"):
                     raise ParameterError(

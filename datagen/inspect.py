@@ -1,9 +1,20 @@
-"""``python -m datagen.inspect FILE [--plot FIG.png]``: counts, config and example windows."""
+"""``python -m datagen.inspect FILE [--plot FIG.png] [--config]``: counts, config and example
+windows of a dataset.
+
+Prints the windows, channels and instances of ``FILE``, the windows per class of each label in
+each split, and with ``--config`` the stored config; writes a figure of one example window per
+fault type and its amplitude spectrum, up to the Nyquist frequency (``--plot``, default
+``FILE.png`` beside the dataset). The figure's folder and format are checked before the file is
+read, and the figure is written under a temporary name and renamed, so an error leaves no
+partial figure.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -14,15 +25,24 @@ from .schema import CLASS_NAMES, check_dataset, read_window
 __all__ = ["summarise", "plot_examples", "main"]
 
 
-def summarise(path) -> dict:
-    """Counts of windows per class of each label, per split; the stored config."""
+def _text(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def summarise(path, info: dict | None = None) -> dict:
+    """Counts of windows per class of each label, per split; the stored config and domain.
+
+    ``info`` is :func:`datagen.schema.check_dataset`'s summary of ``path`` where the caller
+    has it (the file is checked here otherwise)."""
     import h5py
 
-    info = check_dataset(path)
+    info = check_dataset(path) if info is None else info
     with h5py.File(path, "r") as f:
         split = f["labels/split"][()]
-        out = {"file": str(path), **info, "domain": str(f.attrs.get("domain", "")),
-               "config": str(f.attrs.get("config", "")), "counts": {}}
+        units = [_text(u) for u in f.attrs.get("channel_units", [])]
+        out = {"file": str(path), **info, "domain": _text(f.attrs.get("domain", "")),
+               "config": _text(f.attrs.get("config", "")), "channel_units": units,
+               "counts": {}}
         for key in ("fault_type", "severity", "location"):
             lab = f[f"labels/{key}"][()]
             names = CLASS_NAMES[key]
@@ -33,8 +53,31 @@ def summarise(path) -> dict:
     return out
 
 
-def plot_examples(path, figure_path):
-    """One example window and its spectrum per fault type."""
+def check_figure_path(figure_path) -> Path:
+    """The figure's path, if matplotlib can write its format into an existing folder;
+    ParameterError naming ``--plot`` otherwise."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    path = Path(figure_path)
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = path.suffix.lstrip(".").lower()
+    if suffix not in formats:
+        raise ParameterError(f"--plot {figure_path}: the file name must end in one of "
+                             f"{', '.join('.' + k for k in sorted(formats))}")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise ParameterError(f"--plot {figure_path}: no folder {folder}")
+    if not os.access(folder, os.W_OK):
+        raise ParameterError(f"--plot {figure_path}: the folder {folder} is not writable")
+    return path
+
+
+def plot_examples(path, figure_path, info: dict | None = None):
+    """One example window per fault type (first channel, in its stored unit) and its
+    amplitude spectrum up to the Nyquist frequency (Hz), written to ``figure_path``
+    atomically. ``info`` as in :func:`summarise`."""
     import h5py
     import matplotlib
     matplotlib.use("Agg")
@@ -42,15 +85,21 @@ def plot_examples(path, figure_path):
 
     from gearsim.signals import amplitude_spectrum
 
-    check_dataset(path)
+    figure_path = check_figure_path(figure_path)
+    info = check_dataset(path) if info is None else info
     with h5py.File(path, "r") as f:
         fs = float(f.attrs["sample_rate"])
         ft = f["labels/fault_type"][()]
+        units = [_text(u) for u in f.attrs.get("channel_units", [])]
+        channel = info["channels"][0]
+        unit = units[0] if units else "?"
         names = CLASS_NAMES["fault_type"]
         fig, axes = plt.subplots(len(names), 2, figsize=(10, 2.2 * len(names)), squeeze=False)
         for c, (ax0, ax1) in enumerate(axes):
             idx = np.flatnonzero(ft == c)
             ax0.set_title(f"{names[c]}: {idx.size} windows", fontsize=9)
+            ax0.set_ylabel(f"{channel} ({unit})", fontsize=8)
+            ax1.set_ylabel(f"amplitude ({unit})", fontsize=8)
             if idx.size == 0:
                 continue
             x = read_window(f["signals"], int(idx[0]), path)[0]
@@ -58,33 +107,48 @@ def plot_examples(path, figure_path):
             ax0.plot(t, x, lw=0.5)
             fr, a = amplitude_spectrum(x, fs, zero_pad=2)
             ax1.semilogy(fr, a, lw=0.5)
-            ax1.set_xlim(0, min(fs / 2, 3000))
+            ax1.set_xlim(0, fs / 2)
         axes[-1, 0].set_xlabel("time (s)")
         axes[-1, 1].set_xlabel("frequency (Hz)")
         fig.tight_layout()
-        fig.savefig(figure_path, dpi=110)
+    tmp = figure_path.with_name(f".{figure_path.name}.tmp{os.getpid()}")
+    try:
+        fig.savefig(tmp, dpi=110, format=figure_path.suffix.lstrip(".").lower())
+        os.replace(tmp, figure_path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ParameterError(f"--plot {figure_path}: could not be written "
+                             f"({exc.strerror or exc})") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
         plt.close(fig)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m datagen.inspect")
+    parser = argparse.ArgumentParser(prog="python -m datagen.inspect",
+                                     description=__doc__.split("\n\n")[0])
     parser.add_argument("file")
     parser.add_argument("--plot", help="figure of example windows (default FILE.png)")
     parser.add_argument("--config", action="store_true", help="also print the stored config")
     args = parser.parse_args(argv)
+    figure = args.plot or f"{args.file}.png"
     try:
-        s = summarise(args.file)
-        print(f"{s['file']}: {s['windows']} windows x {len(s['channels'])} channel(s) x "
-              f"{s['samples']} samples at {s['sample_rate']:g} Hz from {s['instances']} "
-              f"instances, domain {s['domain']}")
+        check_figure_path(figure)
+        info = check_dataset(args.file)
+        s = summarise(args.file, info)
+        print(f"{s['file']}: {s['windows']} windows x {len(s['channels'])} channel(s) "
+              f"({', '.join(s['channels'])}) x {s['samples']} samples at "
+              f"{s['sample_rate']:g} Hz from {s['instances']} instances, domain {s['domain']}")
         for key, per_split in s["counts"].items():
             print(f"{key}:")
             for split, counts in per_split.items():
                 print(f"  {split:5s} " + "  ".join(f"{k}={v}" for k, v in counts.items()))
         if args.config:
             print(s["config"])
-        plot_examples(args.file, args.plot or f"{args.file}.png")
-        print(f"wrote {args.plot or args.file + '.png'}")
+        plot_examples(args.file, figure, info)
+        print(f"wrote {figure}")
     except ParameterError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -503,13 +503,40 @@ def test_a_complete_but_damaged_output_is_not_taken_for_done(tmp_path):
         run(cfg)
 
 
-def test_inspect_cli(tmp_path):
+def test_inspect_cli(tmp_path, capsys):
+    from datagen.inspect import main
     run(make_cfg(tmp_path))
     out = subprocess.run([sys.executable, "-m", "datagen.inspect", str(tmp_path / "d.h5"),
                           "--plot", str(tmp_path / "ex.png")], capture_output=True, text=True,
                          cwd=ROOT)
     assert out.returncode == 0, out.stderr
-    assert "fault_type:" in out.stdout and (tmp_path / "ex.png").stat().st_size > 1000
+    assert (tmp_path / "ex.png").stat().st_size > 1000
+    # the counts are the labels' own, per split
+    with h5py.File(tmp_path / "d.h5", "r") as f:
+        ft, split = f["labels/fault_type"][()], f["labels/split"][()]
+    from datagen.schema import CLASS_NAMES
+    for s, name in enumerate(CLASS_NAMES["split"]):
+        line = next(x for x in out.stdout.splitlines() if x.strip().startswith(name + " ")
+                    and "healthy=" in x)
+        assert line.split()[1:] == [f"{c}={int(np.sum((ft == k) & (split == s)))}"
+                                    for k, c in enumerate(CLASS_NAMES["fault_type"])]
+    assert "housing_acceleration" in out.stdout.splitlines()[0]
+    # a figure that cannot be written is refused before anything is read or written
+    for bad, words in ((tmp_path / "nodir" / "x.png", "no folder"),
+                       (tmp_path / "x.xyz", "must end in one of")):
+        assert main([str(tmp_path / "d.h5"), "--plot", str(bad)]) == 2
+        assert words in capsys.readouterr().err and not bad.exists()
+    # a missing file, a text file, a foreign HDF5 file: one error line each
+    (tmp_path / "text.h5").write_text("not HDF5")
+    with h5py.File(tmp_path / "foreign.h5", "w") as f:
+        f["x"] = np.zeros(3)
+    for path, words in (("missing.h5", "no such file"), ("text.h5", "not a readable HDF5"),
+                        ("foreign.h5", "")):
+        assert main([str(tmp_path / path), "--plot", str(tmp_path / "y.png")]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and words in err and err.count("\n") == 1
+    assert not (tmp_path / "y.png").exists()
+    assert not list(tmp_path.glob(".*.tmp*"))
 
 
 def test_speed_bands_hold_each_instance_on_a_narrow_grid(tmp_path):

@@ -110,6 +110,91 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path):
     assert not (tmp_path / "d.h5").exists()
 
 
+@pytest.mark.parametrize("address", ["garbage", "http://127.0.0.1:8786", "'tcp://[::1:9'",
+                                     "tcp://127.0.0.1:0", "''"])
+def test_malformed_scheduler_address_is_refused_before_anything_is_written(tmp_path, address):
+    # a Client built on such an address raised, then hung the process at exit
+    with pytest.raises(ParameterError, match=r"dask.address must be \[SCHEME://\]HOST:PORT"):
+        run(make_cfg(tmp_path, "executor=dask", f"dask.address={address}"))
+    assert not (tmp_path / "d.h5.parts").exists()
+
+
+def test_scheduler_address_with_local_worker_count_is_refused(tmp_path):
+    with pytest.raises(ParameterError, match="dask.n_workers sizes the local cluster"):
+        run(make_cfg(tmp_path, "executor=dask", "dask.address=tcp://127.0.0.1:8786",
+                     "dask.n_workers=2"))
+
+
+@pytest.mark.parametrize("answer", [None, b"HTTP/1.0 400 Bad Request\r\n\r\n"])
+def test_something_else_than_a_scheduler_is_a_clear_error_within_the_timeout(answer):
+    """A port that accepts the connection but is no scheduler (silent, or a web server: the
+    dashboard's 8787 for the scheduler's 8786) gave a Client that waited for ever."""
+    pytest.importorskip("distributed")
+    import socket
+    import threading
+
+    from datagen.dask_executor import _connect
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    held, stop = [], threading.Event()
+
+    def serve():
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                continue
+            held.append(conn)
+            if answer is not None:
+                conn.sendall(answer)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    t0 = time.perf_counter()
+    try:
+        with pytest.raises(ParameterError, match=rf"dask.address '{address}': no Dask "
+                           r"scheduler answered within 1.5 s"):
+            _connect(address, 1.5)
+    finally:
+        stop.set()
+        thread.join()
+        for conn in held:
+            conn.close()
+        server.close()
+    assert time.perf_counter() - t0 < 15
+
+
+@pytest.mark.parametrize("write, error, words", [
+    ("client", OSError(28, "No space left on device"),
+     r"shard \d: the task failed on a Dask worker: OSError: \[Errno 28\] No space"),
+    ("workers", OSError(28, "No space left on device"),
+     r"shard \d: a Dask worker could not write under .*shares"),
+    ("client", ValueError("NaN in the integration"),
+     r"shard \d: the task failed on a Dask worker: ValueError: NaN in the integration"),
+    ("client", ParameterError("a bad draw"), r"^shard \d: a bad draw$"),
+])
+def test_a_task_that_fails_on_a_worker_names_its_shard(tmp_path, monkeypatch, write, error,
+                                                      words):
+    pytest.importorskip("distributed")
+    from distributed import LocalCluster
+
+    import datagen.dask_executor as ex
+
+    def failing(cfg, shard):
+        raise error
+
+    monkeypatch.setattr(ex, "compute_shard", failing)  # the in-process workers run it
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        with pytest.raises(ParameterError, match=words):
+            run(make_cfg(tmp_path, "executor=dask", f"dask.write={write}",
+                         f"dask.address={cluster.scheduler_address}"))
+    assert not (tmp_path / "d.h5").exists()
+
+
 @pytest.mark.parametrize("override, words", [
     ("executor=threads", "executor must be one of processes, dask"),
     ("dask.write=disk", "dask.write must be one of workers, client"),
