@@ -44,18 +44,27 @@ def shard_task(cfg_yaml: str, shard: int, parts):
     return None
 
 
-async def _identify(address: str, timeout: float):
-    """What answers at ``address``: the reply to an ``identity`` request, within ``timeout`` s
-    in all (connection, handshake and reply)."""
+class _NotAScheduler(Exception):
+    """What answered at an address did not reply as a Dask scheduler does."""
+
+
+async def _identify(address: str, timeout: float, connection_args: dict):
+    """The reply of ``address`` to an ``identity`` request, within ``timeout`` s in all
+    (connection, handshake and reply); :class:`_NotAScheduler` where the connection is made
+    but what answers is no scheduler."""
     import asyncio
 
     from distributed.comm import connect
 
     async def ask():
-        comm = await connect(address, timeout=timeout)
+        comm = await connect(address, timeout=timeout, **connection_args)
         try:
             await comm.write({"op": "identity", "reply": True})
             return await comm.read()
+        except (OSError, asyncio.TimeoutError):
+            raise
+        except Exception as exc:  # noqa: BLE001 - whatever a foreign service sends back
+            raise _NotAScheduler(f"{type(exc).__name__}: {exc}") from None
         finally:
             comm.abort()
 
@@ -67,11 +76,14 @@ def _connect(address: str, timeout: float):
 
     The address is asked who it is first, under ``timeout`` in all: a ``Client`` has no
     deadline of its own where something other than a scheduler accepts the connection (a
-    dashboard port, another service), and one that fails in its constructor hangs the process
-    when it is collected."""
+    dashboard port, another service). The request uses the security settings of the Dask
+    config (``distributed.comm.tls.*``), as the client does, and runs in a thread of its
+    own, so that it also works where this thread runs an event loop (a notebook)."""
     import asyncio
+    from concurrent.futures import ThreadPoolExecutor
 
     from distributed import Client
+    from distributed.security import Security
 
     def unreachable(why):
         return ParameterError(
@@ -79,21 +91,25 @@ def _connect(address: str, timeout: float):
             f"(dask.connect_timeout; {why}); start one with `dask scheduler`, or leave "
             "dask.address unset for a local cluster")
 
+    security = Security()
     try:
-        reply = asyncio.run(_identify(address, timeout))
+        with ThreadPoolExecutor(1) as pool:
+            reply = pool.submit(asyncio.run, _identify(
+                address, timeout, security.get_connection_args("client"))).result()
     except (OSError, TimeoutError, asyncio.TimeoutError) as exc:
         raise unreachable(f"{type(exc).__name__}: {exc}") from None
+    except _NotAScheduler as exc:
+        raise unreachable(f"what answered is no scheduler: {exc}") from None
     except ValueError as exc:
         raise ParameterError(f"dask.address {address!r} is not a scheduler address "
                              f"(tcp://HOST:PORT): {exc}") from None
-    except Exception as exc:  # noqa: BLE001 - whatever a foreign service answers with
-        raise unreachable(f"the reply was not a scheduler's: {type(exc).__name__}: "
-                          f"{exc}") from None
+    except Exception as exc:  # noqa: BLE001 - e.g. tls:// without distributed.comm.tls set
+        raise unreachable(f"the connection failed: {type(exc).__name__}: {exc}") from None
     if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
         kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
-        raise unreachable(f"what answers is not a Dask scheduler but {kind!r}")
+        raise unreachable(f"what answered is no scheduler but {kind!r}")
     try:
-        return Client(address, timeout=timeout, set_as_default=False)
+        return Client(address, timeout=timeout, set_as_default=False, security=security)
     except (OSError, TimeoutError) as exc:
         raise unreachable(f"{type(exc).__name__}: {exc}") from None
 

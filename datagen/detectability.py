@@ -48,7 +48,12 @@ spall's centre free as the scenario draws them), the nearer of the two in stiffn
 levels' ranges touch, and a crack's depth trades against its angle (a deeper crack at a
 smaller angle to the centreline weakens the tooth like a shallower one at a larger angle), so
 for many instances a fault of another severity is near. The larger of the oracle's errors
-against the healthy twin and against this fault is the window's *severity oracle error*.
+against the healthy twin and against this fault is the window's *severity oracle error*:
+each is the equal-prior error of the matched filter between the window and one alternative
+(of severity 0 or another level), so any classifier's two errors on such a pair average at
+least that much. The mean over the windows is not a bound on a class's recall (a classifier
+that always answers one level gets all of that level right), and the refitted faults are
+not drawn from the dataset.
 
 Noise-free domains (``snr_db`` null and no ADC) give ``d' = inf``: there the limit is the
 nuisance variation, which this bound does not measure.
@@ -189,7 +194,8 @@ def nearest_at_severity(pair, faults, level: int, scenario, body: str = "improve
     The faults keep their types, teeth, crack fronts, spall offsets and shapes; a crack's depth
     (within ``scenario.crack_depth[level - 1]``) and angle (the whole ``crack_angle_deg``), a
     spall's length, width and depth (within the level's ranges) and centre radius (anywhere on
-    the active flank) are refitted, as in :func:`nearest_single_type`.
+    the active flank) are refitted, as in :func:`nearest_single_type`; a size whose range at
+    this level is one value takes that value.
 
     Parameters
     ----------
@@ -223,31 +229,38 @@ def nearest_at_severity(pair, faults, level: int, scenario, body: str = "improve
     ranges = [_refit_bounds(scenario, f, getattr(pair, f.member),
                             pair.start_of_active_profile(f.member), level=int(level))
               for f in faults]
-    return _refit(pair, faults, faults, ranges, body, points_per_mesh, max_evaluations)
+    return _refit(pair, faults, faults, ranges, body, points_per_mesh, max_evaluations,
+                  set_fixed=True)
 
 
-def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations):
+def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations,
+           set_fixed=False):
     """Nelder-Mead over the parameters of ``start`` named in ``ranges`` (one mapping of name
     to (low, high) per fault), scaled to [0, 1], towards the mesh stiffness of ``target``;
-    started from ``start``'s own values clipped into the ranges. Returns the refitted faults
-    and the relative RMS residual of :func:`nearest_single_type`."""
+    started from ``start``'s own values clipped into the ranges, a spall's centre moved where
+    needed to put the spall on the tooth. A parameter whose range is one value is not
+    refitted: it keeps ``start``'s value, or with ``set_fixed`` takes the range's. Returns the
+    refitted faults and the relative RMS residual of :func:`nearest_single_type`; ``start`` as
+    given and ``inf`` where no faults of these ranges fit on their teeth."""
     import dataclasses
+    import warnings
 
     from scipy.optimize import minimize
 
-    angles = _contact_angles(pair, tuple(target) + tuple(start), points_per_mesh)
+    from gearsim.faulty_tooth import validate_fault
+
+    given = tuple(start)
+    angles = _contact_angles(pair, tuple(target) + given, points_per_mesh)
     k_target = mesh_stiffness(pair, target, body=body, angles=angles).stiffness
     k_healthy = mesh_stiffness(pair, (), body=body, angles=angles).stiffness
     scale = float(np.sum((k_target - k_healthy) ** 2))
     if scale == 0.0:
         raise ParameterError("target has no stiffness signature on the fitted angles")
-    # a parameter whose range is one value (e.g. crack_angle_deg: [45, 45]) is not refitted
     names = [(i, name) for i, r in enumerate(ranges) for name in r if r[name][1] > r[name][0]]
-    fixed = [{name: r[name][0] for name in r if r[name][1] <= r[name][0]} for r in ranges]
-    start = tuple(dataclasses.replace(f, **c) if c else f for f, c in zip(start, fixed))
-    if not names:
-        k = mesh_stiffness(pair, start, body=body, angles=angles).stiffness
-        return start, math.sqrt(float(np.sum((k - k_target) ** 2)) / scale)
+    start = given
+    if set_fixed:
+        fixed = [{name: r[name][0] for name in r if r[name][1] <= r[name][0]} for r in ranges]
+        start = tuple(dataclasses.replace(f, **c) if c else f for f, c in zip(start, fixed))
     lo = np.array([ranges[i][n][0] for i, n in names])
     hi = np.array([ranges[i][n][1] for i, n in names])
 
@@ -262,40 +275,71 @@ def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations):
                 c["offset"] = float(np.clip(f.offset, -free, free))  # clipped to the edge
         return tuple(dataclasses.replace(f, **c) for f, c in zip(start, changes))
 
-    def invalid(u):  # outside the tooth (a spall past the tip or the root): no fault
+    def fits(fault) -> bool:  # on its tooth (a spall not past the tip or the root)
+        gear = getattr(pair, fault.member)
         try:
-            faults_at(u)
-            return False
-        except ParameterError:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                validate_fault(gear, fault, fault.member,
+                               (pair.start_of_active_profile(fault.member),
+                                gear.addendum_radius))
             return True
+        except ParameterError:
+            return False
 
     def objective(u):
         outside = float(np.sum(np.clip(u - 1.0, 0, None) ** 2 + np.clip(-u, 0, None) ** 2))
         try:
-            k = mesh_stiffness(pair, faults_at(u), body=body, angles=angles).stiffness
-        except ParameterError:  # a spall off the tooth: worse than any fault on it
-            return _INVALID + outside
+            faults = faults_at(u)
+            if not all(fits(f) for f in faults):
+                raise ParameterError("off the tooth")
+            k = mesh_stiffness(pair, faults, body=body, angles=angles).stiffness
+        except ParameterError:  # worse than any fault on the tooth
+            return _OFF_TOOTH + outside
         return float(np.sum((k - k_target) ** 2)) / scale + outside
 
+    if not names:
+        if not all(fits(f) for f in start):
+            return given, math.inf
+        k = mesh_stiffness(pair, start, body=body, angles=angles).stiffness
+        return start, math.sqrt(float(np.sum((k - k_target) ** 2)) / scale)
     u0 = np.clip(np.array([(getattr(start[i], n) - lo_) / (hi_ - lo_)
                            for (i, n), lo_, hi_ in zip(names, lo, hi)]), 0.0, 1.0)
+    # a start off the tooth (a longer spall near the tip): its centre moved, nearest first,
+    # to the first place where the spall fits
+    def fits_at(u, i):
+        try:
+            return fits(faults_at(u)[i])
+        except ParameterError:
+            return False
+
+    for j, (i, name) in enumerate(names):
+        if name != "center" or fits_at(u0, i):
+            continue
+        for c in sorted(np.linspace(0.0, 1.0, 41), key=lambda c: abs(c - u0[j])):
+            trial = u0.copy()
+            trial[j] = c
+            if fits_at(trial, i):
+                u0 = trial
+                break
+    fun0 = objective(u0)
+    if fun0 >= _OFF_TOOTH:  # nowhere on the tooth
+        return given, math.inf
     steps = np.where(u0 > 0.5, -0.1, 0.1)
     simplex = np.vstack([u0] + [u0 + np.eye(u0.size)[j] * steps[j] for j in range(u0.size)])
     best = minimize(objective, u0, method="Nelder-Mead",
                     options={"initial_simplex": simplex, "maxfev": int(max_evaluations),
                              "xatol": 1e-4, "fatol": 1e-8})
-    u, fun0 = np.clip(best.x, 0.0, 1.0), objective(u0)
+    u = np.clip(best.x, 0.0, 1.0)
     fun = objective(u)
-    if fun > fun0:  # never worse than the start
+    if fun > fun0:  # never worse than the start (nor off the tooth)
         u, fun = u0, fun0
-    if fun >= _INVALID or invalid(u):  # no fault of these ranges on these teeth
-        return start, math.inf
     return faults_at(u), math.sqrt(fun)
 
 
-#: the objective of a refit whose faults do not fit on the tooth (above any real residual,
-#: which is at most about 1 squared)
-_INVALID = 10.0
+#: the objective of faults off their tooth: far above any residual of faults on it (a
+#: relative squared residual, of order 1 and up to tens for a refit into another severity)
+_OFF_TOOTH = 1e6
 
 
 def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False,
@@ -327,7 +371,8 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
         ``d_prime_vs_nearest_spall`` and ``d_prime_vs_nearest_crack`` and the stiffness fits'
         relative residuals ``nearest_spall_residual`` and ``nearest_crack_residual`` (NaN
         likewise), with ``severity`` ``d_prime_vs_other_severity``, its stiffness residual
-        ``other_severity_residual`` and its severity ``other_severity``, ``fault_type``,
+        ``other_severity_residual`` and its severity ``other_severity`` (NaN, NaN and -1 where
+        no fault of another severity fits on the teeth), ``fault_type``,
         ``severity``, ``location`` (label codes of ``docs/dataset.md``), ``instance_id``,
         ``signature_rms`` and ``noise_rms`` (m/s^2).
     """
@@ -375,8 +420,9 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
                 if nearest:
                     fits = [nearest_single_type(pair, it["faults"], twin, cfg.scenario,
                                                 body=cfg.body) for twin in twins[2:4]]
-                    twins += [f for f, _ in fits]
-                    residuals[k] = [r for _, r in fits]
+                    # a refit that found nothing on the tooth: no alternative (NaN)
+                    twins += [f if math.isfinite(r) else None for f, r in fits]
+                    residuals[k] = [r if math.isfinite(r) else math.nan for _, r in fits]
             if severity:
                 while len(twins) < 4 + 2 * nearest:  # its column comes after the others
                     twins.append(None)
@@ -391,7 +437,7 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
                     other[k] = (residual, lv)
                 else:  # one severity, or none other fits on the tooth: no alternative
                     twins.append(None)
-                    other[k] = (math.nan, 0)
+                    other[k] = (math.nan, -1)
             rows.append([None if f is None else len(cases) + sum(g is not None
                                                                   for g in twins[:r])
                          for r, f in enumerate(twins)])
@@ -443,8 +489,8 @@ def _twin_columns(d: dict, k) -> dict:
     ``d`` holds, on windows ``k`` (NaN where none of them has it: the twins on windows that are
     not a crack + spall), with the median stiffness residual of the refitted ones; and with
     the other severity the *severity oracle error*, per window the larger of its errors
-    against the healthy twin and against the other severity (a severity classifier confuses
-    the window with either)."""
+    against the healthy twin and against the other severity (the healthy twin's alone where
+    no other severity fits, counted as ``without_other_severity``)."""
     out = {}
     for twin in (t for t in ALTERNATIVES if f"d_prime_vs_{t}" in d):
         dp = d[f"d_prime_vs_{twin}"][k]
@@ -455,11 +501,13 @@ def _twin_columns(d: dict, k) -> dict:
             res = d[f"{twin}_residual"][k]
             res = res[~np.isnan(res)]
             out[f"median_{twin}_residual"] = float(np.median(res)) if res.size else math.nan
-    if "d_prime_vs_other_severity" in d:
-        other, healthy = d["d_prime_vs_other_severity"][k], d["d_prime"][k]
+    if "d_prime_vs_other_severity" in d:  # a window without another severity: its error
+        other, healthy = d["d_prime_vs_other_severity"][k], d["d_prime"][k]  # against the
+        error = ndtr(-healthy / 2)  # healthy twin alone
         ok = ~np.isnan(other)
-        out["severity_oracle_error"] = (float(np.mean(np.maximum(
-            ndtr(-other[ok] / 2), ndtr(-healthy[ok] / 2)))) if ok.any() else math.nan)
+        error[ok] = np.maximum(error[ok], ndtr(-other[ok] / 2))
+        out["severity_oracle_error"] = float(np.mean(error)) if error.size else math.nan
+        out["without_other_severity"] = int(np.sum(~ok))
     return out
 
 

@@ -135,8 +135,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     figure = args.plot or f"{args.file}.png"
     try:
-        check_figure_path(figure)
+        if args.plot:  # a figure asked for is checked first; the default one beside the file
+            check_figure_path(figure)
         info = check_dataset(args.file)
+        check_figure_path(figure)
         s = summarise(args.file, info)
         print(f"{s['file']}: {s['windows']} windows x {len(s['channels'])} channel(s) "
               f"({', '.join(s['channels'])}) x {s['samples']} samples at "

@@ -537,6 +537,9 @@ def test_inspect_cli(tmp_path, capsys):
         assert err.startswith("error: ") and words in err and err.count("\n") == 1
     assert not (tmp_path / "y.png").exists()
     assert not list(tmp_path.glob(".*.tmp*"))
+    # without --plot, a missing file in a missing folder is named as such
+    assert main([str(tmp_path / "nodir" / "d.h5")]) == 2
+    assert "no such file" in capsys.readouterr().err
 
 
 def test_speed_bands_hold_each_instance_on_a_narrow_grid(tmp_path):
@@ -700,6 +703,10 @@ def test_nearest_single_type_recovers_a_known_fault():
     none_free = OmegaConf.merge(fixed, {"crack_depth": [[0.8e-3, 0.8e-3]]})
     (fit,), residual = nearest_single_type(pair, [crack], [start], none_free)
     assert fit == start and 0.1 < residual < 1.0
+    # ... whatever its value: a start outside the one value is kept as it is
+    other = dataclasses.replace(start, angle=math.radians(50))
+    (fit,), _ = nearest_single_type(pair, [crack], [other], fixed)
+    assert fit.angle == other.angle
 
 
 def test_detectability_against_the_nearest_spall_and_crack(simulated):
@@ -765,9 +772,55 @@ def test_nearest_at_severity_trades_a_crack_depth_against_its_angle():
     assert abs(fit.offset) <= 0.5 * (pair.gear.face_width - fit.width) + 1e-15
     assert 2e-3 <= fit.length <= 3e-3 and 0.6e-3 <= fit.depth <= 1e-3
     assert 0 < residual < math.inf
+    # a short spall near the tip, refitted into a longer level: its start is off the tooth,
+    # its centre is moved down until it fits (it was reported as nothing fitting)
+    tip = gearsim.Spall("gear", 4, center=0.0492, length=0.5e-3,
+                        width=0.1 * pair.gear.face_width, depth=0.1e-3,
+                        offset=0.44 * pair.gear.face_width)
+    (fit,), residual = nearest_at_severity(pair, [tip], 2, scenario)
+    assert residual < math.inf and 1e-3 <= fit.length <= 2e-3 and fit.center < tip.center
     for level in (0, 4, True, 1.5):
         with pytest.raises(gearsim.ParameterError, match="level must be"):
             nearest_at_severity(pair, [deep], level, scenario)
+
+
+def test_detectability_rows_line_up_with_every_alternative(monkeypatch):
+    """With ``nearest`` and ``severity`` together each window is measured against the right
+    simulation: rows of a fake simulation are constants equal to their index, so d' against
+    an alternative is its offset from the faulty row times d' against the healthy twin."""
+    import datagen.detectability as detectability
+
+    def constant_rows(pair, cases, duration, sample_rate, **kw):
+        n = int(round(duration * sample_rate))
+        return {"housing_acceleration": np.stack([np.full(n, float(i))
+                                                  for i in range(len(cases))])}
+
+    monkeypatch.setattr(detectability, "simulate_batch", constant_rows)
+    monkeypatch.setattr(detectability, "nearest_single_type",
+                        lambda pair, target, start, scenario, body: (tuple(start), 0.5))
+    monkeypatch.setattr(detectability, "nearest_at_severity",
+                        lambda pair, faults, level, scenario, body: (tuple(faults),
+                                                                      0.1 * level))
+    composite = ("scenario.fault_type_probabilities={healthy: 0.0, crack: 0.3, spall: 0.3, "
+                 "crack_spall: 0.4}")
+    for nearest in (False, True):
+        d = _detectability("domain.snr_db=[20,20]", "n_instances=10", composite,
+                           nearest=nearest, severity=True)
+        both = d["fault_type"] == 3
+        assert both.any() and (~both).any()
+        unit = d["d_prime"]  # the healthy twin: offset 1
+        offsets = {"spall": 2, "crack": 3, **({"nearest_spall": 4, "nearest_crack": 5}
+                                              if nearest else {})}
+        for name, offset in offsets.items():
+            np.testing.assert_allclose(d[f"d_prime_vs_{name}"][both], offset * unit[both])
+            assert np.all(np.isnan(d[f"d_prime_vs_{name}"][~both]))
+        other = d["d_prime_vs_other_severity"]
+        np.testing.assert_allclose(other[both], (6 if nearest else 4) * unit[both])
+        np.testing.assert_allclose(other[~both], 2 * unit[~both])
+        # the nearer of the two levels around (residual 0.1 x level): the one below
+        expected = np.where(d["severity"] > 1, d["severity"] - 1, 2)
+        np.testing.assert_array_equal(d["other_severity"], expected)
+        np.testing.assert_allclose(d["other_severity_residual"], 0.1 * expected)
 
 
 def test_detectability_against_the_nearest_other_severity(simulated):
@@ -789,10 +842,24 @@ def test_detectability_against_the_nearest_other_severity(simulated):
             assert [(type(f), f.member, f.tooth) for f in other] == [
                 (type(f), f.member, f.tooth) for f in drawn]
             assert other != drawn
+    # 6.02 dB quieter: d' against the other severity doubles exactly (its own simulation)
+    quiet = _detectability("domain.snr_db=[26.0206,26.0206]", "n_instances=4",
+                           "scenario.severity_probabilities=[0.5,0.5,0]", severity=True)
+    np.testing.assert_allclose(quiet["d_prime_vs_other_severity"],
+                               2 * d["d_prime_vs_other_severity"], rtol=1e-6)
     rows = summarise(d)
+    assert rows[-1]["without_other_severity"] == 0
+    # per window the larger of the two errors; a window without another severity (marked
+    # -1) counts with the healthy twin's alone
     assert rows[-1]["severity_oracle_error"] == pytest.approx(float(np.mean(np.maximum(
         ndtr(-d["d_prime"] / 2), ndtr(-d["d_prime_vs_other_severity"] / 2)))))
-    assert rows[-1]["severity_oracle_error"] >= rows[-1]["oracle_error"]
+    from datagen.detectability import _twin_columns
+    d["d_prime_vs_other_severity"][0] = np.nan
+    cols = _twin_columns(d, np.ones(d["d_prime"].size, dtype=bool))
+    assert cols["without_other_severity"] == 1
+    expected = np.maximum(ndtr(-d["d_prime"] / 2), ndtr(-d["d_prime_vs_other_severity"] / 2))
+    expected[0] = ndtr(-d["d_prime"][0] / 2)
+    assert cols["severity_oracle_error"] == pytest.approx(float(np.mean(expected)))
     text = table(rows)
     assert "other severity" in text
     assert len({line.count("|") for line in text.splitlines()}) == 1

@@ -167,6 +167,26 @@ def test_something_else_than_a_scheduler_is_a_clear_error_within_the_timeout(ans
     assert time.perf_counter() - t0 < 15
 
 
+def test_scheduler_reached_from_a_running_event_loop():
+    """In a notebook the calling thread runs an event loop: the address is still asked who
+    it is (the request runs in a thread of its own)."""
+    pytest.importorskip("distributed")
+    import asyncio
+
+    from distributed import LocalCluster
+
+    from datagen.dask_executor import _connect
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
+                      dashboard_address=None) as cluster:
+        async def inside_a_loop():
+            return _connect(cluster.scheduler_address, 10.0)
+        client = asyncio.run(inside_a_loop())
+        try:
+            assert client.scheduler_info()["type"] == "Scheduler"
+        finally:
+            client.close()
+
+
 @pytest.mark.parametrize("write, error, words", [
     ("client", OSError(28, "No space left on device"),
      r"shard \d: the task failed on a Dask worker: OSError: \[Errno 28\] No space"),
