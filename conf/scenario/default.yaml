@@ -1,5 +1,6 @@
 # healthy, crack, spall, crack+spall; one or two teeth; pinion, gear or both.
-# Severity levels 1-3 have disjoint size ranges (SI units); see docs/dataset.md.
+# Severity levels 1-3 have adjacent, non-overlapping size ranges (one level's upper end may be
+# the next one's lower end; SI units); see docs/dataset.md.
 fault_type_probabilities: {healthy: 0.25, crack: 0.25, spall: 0.25, crack_spall: 0.25}
 location_probabilities: {pinion: 0.5, gear: 0.3, both: 0.2}
 two_teeth_probability: 0.3
