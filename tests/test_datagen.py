@@ -563,6 +563,39 @@ def test_speed_bands_hold_each_instance_on_a_narrow_grid(tmp_path):
         assert a in edges and b in edges
 
 
+def test_rig_nominal_at_the_thesis_operating_point_fixes_every_nuisance_and_keeps_the_faults(
+        tmp_path):
+    # domain=rig_nominal operating=thesis (docs/training.md, "Without the rig's nuisances"):
+    # every instance at 1000 rpm, 30 N·m, the housing at the middle of rig's ranges, no
+    # fluctuation or manufacturing error, 20 dB; and the same faults as domain=rig of the same
+    # seed, since an instance draws its faults before anything else
+    from datagen.config import validate
+    from datagen.generate import prepare_config
+    from datagen.sampling import sample_instance
+    nominal = compose_datagen(tmp_path / "n.h5", *SMALL, "n_instances=24", "domain=rig_nominal",
+                              "operating=thesis")
+    validate(nominal)
+    nominal = prepare_config(nominal)
+    rig = prepare_config(make_cfg(tmp_path, "n_instances=24", "domain=rig"))
+    pair = nominal.__dict__["_pair"]
+    kinds = set()
+    for i in range(24):
+        a, b = sample_instance(nominal, i, pair), sample_instance(rig, i, pair)
+        t = a["table"]
+        assert (t["speed_rpm"], t["load_torque"], t["snr_db"]) == (1000.0, 30.0, 20.0)
+        assert (t["housing_frequency_scale"], t["housing_damping"],
+                t["gear_bearing_weight"], t["adc_headroom"]) == (1.0, 0.035, 0.5, 2.0)
+        assert a["operating"].speed_fluctuation == () and a["operating"].load_fluctuation == ()
+        assert a["parameters"].transmission_error_terms == ()
+        assert a["labels"]["fault_type"] == b["labels"]["fault_type"]
+        assert a["labels"]["severity"] == b["labels"]["severity"]
+        assert a["faults"] == b["faults"]
+        kinds.add(a["labels"]["fault_type"])
+        # the rig instance does vary: a rig draw is not the nominal one
+        assert b["table"]["speed_rpm"] != 1000.0 and b["table"]["snr_db"] != 20.0
+    assert len(kinds) >= 3  # the comparison covers faults, not only healthy instances
+
+
 def _detectability(*overrides, nearest=False, severity=False):
     from datagen.detectability import detection_indices
     from _datasets import compose_datagen
