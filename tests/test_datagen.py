@@ -572,8 +572,8 @@ def test_rig_nominal_at_the_thesis_operating_point_fixes_every_nuisance_and_keep
     from datagen.config import validate
     from datagen.generate import prepare_config
     from datagen.sampling import sample_instance
-    nominal = compose_datagen(tmp_path / "n.h5", *SMALL, "n_instances=24", "domain=rig_nominal",
-                              "operating=thesis")
+    nominal = make_cfg(tmp_path, "n_instances=24", "domain=rig_nominal", "operating=thesis",
+                       name="n.h5")
     validate(nominal)
     nominal = prepare_config(nominal)
     rig = prepare_config(make_cfg(tmp_path, "n_instances=24", "domain=rig"))
