@@ -163,7 +163,10 @@ def envelope_spectrum(signal, sample_rate: float, band: tuple | None = None, **k
     return amplitude_spectrum(envelope(signal, sample_rate, band), sample_rate, **kw)
 
 
-RESAMPLING_METHODS = ("lanczos", "cubic")
+RESAMPLING_METHODS = ("lanczos", "filtered_cubic", "cubic")
+#: order of the Butterworth low-pass of ``method="filtered_cubic"`` (applied forward and
+#: backward: zero phase, twice the order's roll-off)
+FILTERED_CUBIC_ORDER = 8
 
 
 def _lanczos_at(x, position, stretch: float, lobes: int):
@@ -198,11 +201,16 @@ def angular_resample(signal, sample_rate: float, shaft_angle=None, speed_rpm=Non
         ``speed_rpm`` instead it is 2 pi (rpm/60) t.
     samples_per_rev : int
         Points per revolution of the output.
-    method : {"lanczos", "cubic"}
+    method : {"lanczos", "filtered_cubic", "cubic"}
         ``"lanczos"`` (default): band-limited interpolation, a Lanczos-windowed sinc of
         ``lanczos_lobes`` lobes stretched to low-pass at ``cutoff`` times the lower of the raw
         and the angle-domain Nyquist rates, so nothing aliases when a revolution holds fewer
         output points than raw samples.
+        ``"filtered_cubic"``: the signal low-passed at the same edge by a Butterworth filter of
+        order :data:`FILTERED_CUBIC_ORDER` run forward and backward (zero phase; -6 dB at the
+        edge, where the Lanczos kernel's response is flatter), then the cubic spline: no
+        aliasing either, at about a sixth of the Lanczos cost on long records with many raw
+        samples per output point (what the training report's feature baseline uses).
         ``"cubic"``: a cubic spline through the samples (the method of earlier versions). Its error grows as (f / fs)^4 and it does not low-pass: on a gear housing
         signal at 20 kHz (mesh harmonics and resonances up to 10 kHz) the spline leaves about
         3 % of the RMS as tooth-to-tooth scatter in a TSA residual, Lanczos 0.01 %.
@@ -243,14 +251,23 @@ def _angular_resample(signal, sample_rate, shaft_angle, speed_rpm, samples_per_r
         raise ParameterError(f"method must be one of {', '.join(RESAMPLING_METHODS)}, got "
                              f"{method!r}")
     margin = 0
-    if method == "lanczos":
-        lanczos_lobes = check_integer("lanczos_lobes", lanczos_lobes, minimum=2)
+    if method in ("lanczos", "filtered_cubic"):
         if not 0 < cutoff <= 1:
             raise ParameterError(f"cutoff must lie in (0, 1] (a fraction of the Nyquist rate), "
                                  f"got {cutoff}")
         raw_per_step = (n - 1) * (2 * math.pi / samples_per_rev) / (angle[-1] - angle[0])
         stretch = max(1.0, raw_per_step) / cutoff
+    if method == "lanczos":
+        lanczos_lobes = check_integer("lanczos_lobes", lanczos_lobes, minimum=2)
         margin = min(int(math.ceil(lanczos_lobes * stretch)), (n - 2) // 2)
+    elif method == "filtered_cubic":
+        from scipy.signal import butter, sosfiltfilt
+        # the edge as a fraction of the raw Nyquist rate: 1 / stretch (cutoff times the lower
+        # of the two Nyquist rates); sosfiltfilt pads the ends, and the margin of an 8-lobe
+        # kernel keeps the filter's start-up out of the grid as well
+        sos = butter(FILTERED_CUBIC_ORDER, min(1.0 / stretch, 0.999), output="sos")
+        x = sosfiltfilt(sos, x, axis=-1)
+        margin = min(int(math.ceil(8 * stretch)), (n - 2) // 2)
     step = 2 * math.pi / samples_per_rev
     first = int(math.ceil((angle[margin] - angle[0]) / step - 1e-9))   # first step index
     span = angle[n - 1 - margin] - (angle[0] + first * step)
@@ -259,7 +276,7 @@ def _angular_resample(signal, sample_rate, shaft_angle, speed_rpm, samples_per_r
         raise ParameterError("the signal must cover at least one shaft revolution"
                              + (" (after the interpolation kernel's margins)" if margin else ""))
     grid = angle[0] + (first + np.arange(revs * samples_per_rev)) * step
-    if method == "cubic":
+    if method in ("cubic", "filtered_cubic"):
         from scipy.interpolate import CubicSpline
         return CubicSpline(angle, x, axis=-1)(grid), grid, first
     grid = np.minimum(grid, angle[n - 1 - margin])

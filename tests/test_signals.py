@@ -95,6 +95,25 @@ def test_band_limited_tsa_of_high_mesh_harmonics():
     assert amp[np.abs(orders - 62) < 5].max() < 1e-3
     y, _ = sg.angular_resample(x2, fs, shaft_angle=angle, samples_per_rev=512, method="cubic")
     assert sg.amplitude_spectrum(y, 512)[1][np.abs(orders - 62) < 5].max() > 0.1  # folded
+    # the spline after a zero-phase Butterworth low-pass at the same edge: not folded either
+    y, _ = sg.angular_resample(x2, fs, shaft_angle=angle, samples_per_rev=512,
+                               method="filtered_cubic")
+    amp = sg.amplitude_spectrum(y, 512)[1]
+    assert amp[np.abs(orders - 26) < 0.5].max() > 0.99 and amp[np.abs(orders - 62) < 5].max() < 1e-3
+    # mesh harmonics 1-4 (up to 1.8 kHz; 1200 raw samples a revolution onto 416 points put
+    # the edge at 0.8 x 10 kHz x 416 / 1200 = 2.8 kHz): within 1e-3, as Lanczos; harmonics
+    # 1-14 on 1560 points (up to 6 kHz, the edge at 8 kHz), as the plain spline
+    low = {26 * k: 1.0 / k for k in range(1, 5)}
+    x4 = sum(a * np.cos(o * angle + 0.3 * o) for o, a in low.items())
+    theta4 = angle[0] + np.arange(416) * 2 * math.pi / 416
+    expected4 = sum(a * np.cos(o * theta4 + 0.3 * o) for o, a in low.items())
+    for method in ("lanczos", "filtered_cubic"):
+        tsa, _ = sg.time_synchronous_average(x4, fs, shaft_angle=angle, samples_per_rev=416,
+                                             method=method)
+        assert np.sqrt(np.mean((tsa - expected4) ** 2) / np.mean(expected4 ** 2)) < 1e-3, method
+    tsa, _ = sg.time_synchronous_average(x, fs, shaft_angle=angle, samples_per_rev=1560,
+                                         method="filtered_cubic")
+    assert np.sqrt(np.mean((tsa - expected) ** 2) / np.mean(expected ** 2)) < 1.2 * err["cubic"]
     with pytest.raises(ParameterError, match="method"):
         sg.angular_resample(x, fs, shaft_angle=angle, method="linear")
 
