@@ -1,7 +1,8 @@
 """Training and inference speed of the default classifier (issue 6), on CPU and, when present,
 on a GPU, and of the order-tracked models (``order_residual_cnn`` on 4096-sample windows,
-``tsa_cnn`` on 16384-sample ones, both with an encoder channel at 1000 rpm) on CPU. Prints
-figures in words and, as the last line, one JSON object."""
+``tsa_cnn`` on 16384-sample ones, both with an encoder channel at 1000 rpm) on CPU, and of
+the report's feature baseline on the demo's 65536-sample windows. Prints figures in words and,
+as the last line, one JSON object."""
 
 from __future__ import annotations
 
@@ -143,6 +144,40 @@ def main():
           f"then {train:.0f} training windows/s (batch 64, CPU)")
     figures.update(tsa_cached_build_windows_per_second=round(build, 1),
                    tsa_cached_train_windows_per_second=round(train, 1))
+    # the report's feature baseline (train/baseline.py) on the demo's 65536-sample windows
+    # with the encoder: the raw indicators alone, and with both shafts' synchronous averages,
+    # resampled as it does (filtered_cubic) and with the Lanczos kernel, in one process
+    import numpy as np
+
+    from gearsim import signals
+    from train import baseline
+    window = encoder_windows(1, 65536)[0].numpy().astype(np.float64)
+    channels = ["housing_acceleration", "pinion_angle"]
+
+    def per_second(teeth, repeats=5):
+        baseline.indicator_features(window, channels, 20_000.0, teeth)   # warm-up
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            baseline.indicator_features(window, channels, 20_000.0, teeth)
+        return repeats / (time.perf_counter() - t0)
+
+    raw, averaged = per_second(None), per_second((26, 31))
+    angle = np.unwrap(window[1])
+    times = {}
+    for method in ("filtered_cubic", "lanczos"):
+        t0 = time.perf_counter()
+        for _ in range(3):
+            signals.time_synchronous_average(window[0], 20_000.0, shaft_angle=angle,
+                                             samples_per_rev=16 * 26, method=method)
+        times[method] = (time.perf_counter() - t0) / 3
+    print(f"feature baseline, 65536-sample windows with an encoder, one process: {raw:.0f} "
+          f"windows/s (raw indicators), {averaged:.1f} with both synchronous averages; one "
+          f"average {1e3 * times['filtered_cubic']:.1f} ms (filtered_cubic) against "
+          f"{1e3 * times['lanczos']:.1f} ms (lanczos), ratio "
+          f"{times['lanczos'] / times['filtered_cubic']:.1f}")
+    figures.update(baseline_raw_windows_per_second=round(raw, 1),
+                   baseline_averaged_windows_per_second=round(averaged, 1),
+                   tsa_lanczos_over_filtered_cubic=round(times["lanczos"] / times["filtered_cubic"], 2))
     print(json.dumps(figures))
 
 

@@ -35,14 +35,16 @@ def accuracy_is_the_confusion_trace(task):
 
 
 def test_train_writes_metrics_report_and_safe_checkpoints(dataset, tmp_path):
-    from train.engine import _baseline
+    from train.baseline import run_baseline
     m = run(train_cfg(dataset, tmp_path / "a", "baseline=true"))
     n_test = int(np.asarray(m["test"]["fault_type"]["confusion"]).sum())
     # the baseline's accuracy on the test split counts whole windows of it; on its own
     # training windows the forest is nearly perfect (labels and features line up)
     assert m["baseline_fault_type_accuracy"]["test"] * n_test == pytest.approx(
         round(m["baseline_fault_type_accuracy"]["test"] * n_test), abs=1e-9)
-    assert _baseline(dataset, {"train": (dataset, "train")}, 0)["train"] > 0.9
+    own = run_baseline(dataset, {"train": (dataset, "train")}, 0)
+    assert own["fault_type_accuracy"]["train"] > 0.9 and own["severity_macro_f1"]["train"] > 0.9
+    assert 0 <= m["baseline_severity_macro_f1"]["test"] <= 1
     assert (tmp_path / "a" / "metrics.json").exists() and (tmp_path / "a" / "report.md").exists()
     saved = json.loads((tmp_path / "a" / "metrics.json").read_text())
     # the clean tiny set has no SNR column: no breakdown by SNR, but one by arrangement
@@ -122,14 +124,15 @@ def test_a_training_subset_for_learning_curves(dataset, tmp_path, monkeypatch):
     assert set(five) <= set(nine)  # nested for one seed
     assert not np.array_equal(five, other)  # another seed, another subset
     assert np.array_equal(_training_subset(train_cfg(dataset, tmp_path / "x"), full), full)
-    import train.engine as engine
+    import train.baseline
     baseline_on = []
 
     def baseline(path, evals, seed, train_idx=None):
         baseline_on.append(train_idx)
-        return {name: 0.5 for name in evals}
+        return {"fault_type_accuracy": {name: 0.5 for name in evals},
+                "severity_macro_f1": {name: 0.5 for name in evals}, "features": ["x"]}
 
-    monkeypatch.setattr(engine, "_baseline", baseline)
+    monkeypatch.setattr(train.baseline, "run_baseline", baseline)
     m = run(train_cfg(dataset, tmp_path / "s", "data.train_windows=5", "trainer.max_epochs=1",
                       "baseline=true"))
     assert m["train_windows"] == 5 and np.array_equal(baseline_on[0], five)
@@ -180,13 +183,81 @@ def test_checkpoint_of_another_model_or_a_foreign_file_is_refused(dataset, tmp_p
     (tmp_path / "junk.pt").write_bytes(b"\x00" * 100)
     with pytest.raises(ParameterError, match="cannot be loaded safely"):
         load_checkpoint(tmp_path / "junk.pt")
+    good = torch.load(tmp_path / "a" / "best.pt", weights_only=True)
+    old = dict(good, schema_version=good["schema_version"] - 1)
+    torch.save(old, tmp_path / "old.pt")
+    with pytest.raises(ParameterError, match="trained on dataset schema"):
+        load_checkpoint(tmp_path / "old.pt")
 
 
-def test_empty_split_is_a_clear_error(dataset, tmp_path):
+def test_a_checkpoints_config_cannot_make_hydra_call_a_function(dataset, tmp_path, capsys):
+    # weights_only=True guards the pickle; the stored config is YAML that Hydra instantiates,
+    # and a nested _target_ is built before the model: it must name one of the models
+    import yaml
+    run(train_cfg(dataset, tmp_path / "a", "trainer.max_epochs=1"))
+    good = torch.load(tmp_path / "a" / "best.pt", weights_only=True)
+    assert load_checkpoint(tmp_path / "a" / "best.pt")[0] is not None
+    marker = "a crafted checkpoint ran this"
+
+    def crafted(edit, name):
+        cfg = yaml.safe_load(good["config"])
+        edit(cfg["model"])
+        torch.save(dict(good, config=yaml.safe_dump(cfg)), tmp_path / name)
+        return tmp_path / name
+
+    cases = [
+        (lambda m: m.update(width={"_target_": "builtins.print", "_args_": [marker]}),
+         "model.width._target_ is 'builtins.print'"),
+        (lambda m: m.update(_target_="os.system"), "model._target_ is 'os.system'"),
+        (lambda m: m.update(_args_=[marker]), "model._args_ is not a model parameter"),
+        # an interpolation that decodes into a node: checked after resolution
+        (lambda m: m.update(width="${oc.decode:'{_target_: builtins.print, _args_: [x]}'}"),
+         "model.width._target_ is 'builtins.print'"),
+    ]
+    for i, (edit, words) in enumerate(cases):
+        with pytest.raises(ParameterError, match=words.replace(".", r"\.")):
+            load_checkpoint(crafted(edit, f"crafted{i}.pt"))
+    assert marker not in capsys.readouterr().out
+    with pytest.raises(ParameterError, match="no readable model config"):
+        load_checkpoint(crafted(lambda m: m.clear() or m.update(a="${missing}"), "res.pt"))
+
+
+def test_an_unknown_split_name_is_a_clear_error(dataset, tmp_path):
     from datagen.schema import DatasetError
     from train.data import split_indices
     with pytest.raises(DatasetError, match="data.split must be one of"):
         split_indices(dataset, "validation")
+
+
+def test_an_empty_split_fails_before_any_epoch(tmp_path, trained):
+    from _datasets import TINY_TRAINING, compose_datagen
+    from datagen.generate import run as generate
+    from datagen.schema import DatasetError
+    path = tmp_path / "notest.h5"
+    generate(compose_datagen(path, *[o for o in TINY_TRAINING if "split_fractions" not in o],
+                             "split_fractions=[0.5,0.5,0.0]", "seed=5"))
+    with pytest.raises(DatasetError, match="split 'test' is empty"):
+        run(train_cfg(path, tmp_path / "out"))
+    assert not (tmp_path / "out" / "last.pt").exists()   # refused before the first epoch
+    with pytest.raises(DatasetError, match="split 'test' is empty"):
+        evaluate(trained, path, "test")
+    assert evaluate(trained, path, "val")["fault_type"]["accuracy"] >= 0
+
+
+def test_a_dataset_without_the_labels_a_task_needs_is_refused(dataset, trained, tmp_path):
+    import shutil
+
+    import h5py
+    from datagen.schema import LIBVER, DatasetError, write_attributes_digest
+    path = tmp_path / "nolabels.h5"
+    shutil.copy(dataset, path)
+    with h5py.File(path, "r+", libver=LIBVER) as f:
+        del f["labels/severity"]
+        write_attributes_digest(f)   # an edit signed: not damage, but a dataset short of labels
+    with pytest.raises(DatasetError, match="missing dataset /labels/severity"):
+        run(train_cfg(path, tmp_path / "out"))
+    with pytest.raises(DatasetError, match="missing dataset /labels/severity"):
+        evaluate(trained, path, "test")
 
 
 @pytest.fixture(scope="module")
@@ -237,6 +308,10 @@ def test_predict_bad_recordings(trained, dataset, tmp_path):
     np.save(tmp_path / "short.npy", np.zeros(100))
     with pytest.raises(ParameterError, match="shorter than one window"):
         predict_recording(trained, tmp_path / "short.npy", 20000.0)
+    from scipy.io import wavfile
+    wavfile.write(tmp_path / "slow.wav", 10000, np.zeros(20000, dtype=np.float32))
+    with pytest.raises(ParameterError, match=r"10000 Hz.*sample rate given, 20000 Hz"):
+        predict_recording(trained, tmp_path / "slow.wav", 20000.0)   # the file's own rate
     (tmp_path / "x.txt").write_text("1")
     with pytest.raises(ParameterError, match="not supported"):
         predict_recording(trained, tmp_path / "x.txt", 20000.0)
@@ -302,6 +377,15 @@ def test_evaluation_breaks_the_accuracy_down_by_severity_and_snr(trained, datase
         cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip().splitlines()
     printed = [json.loads(line) for line in out[-3:]]
     assert printed[0]["fault_type"]["accuracy"] == pytest.approx(m["fault_type"]["accuracy"])
+    # before them, per class: precision, recall and the confusion matrix's row
+    from train.evaluate import class_table
+    table = class_table("fault_type", m["fault_type"]).splitlines()
+    assert "\n".join(table) in "\n".join(out)
+    for line, row, name in zip(table[1:], m["fault_type"]["confusion"],
+                               ("healthy", "crack", "spall", "crack_spall")):
+        assert line.split()[0] == name and [int(c) for c in line.split()[-4:]] == row
+        if name in m["fault_type"]["recall"]:
+            assert f"{m['fault_type']['recall'][name]:.3f}" in line
     assert printed[1]["by_snr"]["rows"] == rows
     # and with out_dir all of it in a file, with what it was measured on
     written = json.loads((tmp_path / "cli" / "metrics_noisy_test.json").read_text())
@@ -1040,6 +1124,26 @@ def encoder_dataset(tmp_path_factory):
     return data
 
 
+def test_the_feature_baseline_uses_the_synchronous_averages_where_there_is_an_encoder(
+        encoder_dataset, monkeypatch):
+    import train.baseline as baseline
+    from train.data import split_indices
+    evals = {"test": (encoder_dataset, "test")}
+    serial = baseline.run_baseline(encoder_dataset, evals, 0, workers=1)
+    assert serial["synchronous_averages"]
+    assert "housing_acceleration.gear.na4" in serial["features"]
+    assert len(serial["features"]) == 3 + baseline.BANDS + 2 * len(baseline.TSA_INDICATORS)
+    x = baseline._features(encoder_dataset, split_indices(encoder_dataset, "test"), (26, 31),
+                           workers=1)
+    assert x.shape[1] == len(serial["features"]) and np.all(np.isfinite(x))
+    assert np.all(x[:, -12:].std(axis=0) > 0)   # the averages' indicators vary over windows
+    # the process pool gives the same features in the same order
+    monkeypatch.setattr(baseline, "CHUNK_WINDOWS", 3)
+    pooled = baseline._features(encoder_dataset, split_indices(encoder_dataset, "test"),
+                                (26, 31), workers=2)
+    assert np.array_equal(pooled, x)
+
+
 def test_residual_and_synchronous_models_read_the_teeth_from_the_dataset(encoder_dataset,
                                                                           tmp_path):
     data = encoder_dataset
@@ -1574,6 +1678,15 @@ def test_predict_and_evaluate_write_nothing_they_are_not_asked_for(trained, data
                               text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
         assert proc.returncode == (2 if "sample_rate=10000" in args else 0), proc.stderr
         assert list(work.iterdir()) == []
+        if args[0] == "train.predict" and proc.returncode == 0:
+            # one line per window: each task's class and its probability
+            from train.predict import predict_recording
+            r = predict_recording(trained, rec, 20000.0)
+            lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("window ")]
+            assert len(lines) == r["windows"] == 3
+            for i, line in enumerate(lines):
+                c = r["per_window"]["fault_type"][i]
+                assert f"fault_type {c} ({r['probabilities']['fault_type'][c][i]:.2f})" in line
 
 
 @pytest.fixture(scope="module")
@@ -1794,6 +1907,18 @@ def test_a_checkpoint_is_written_whole_or_not_at_all(tmp_path, monkeypatch, data
     (out / "last.pt").write_bytes(b"PK\x03\x04 not a whole zip archive")
     with pytest.raises(ParameterError, match=r"last.pt cannot be read .* trainer.resume=false"):
         run(train_cfg(dataset, out, "trainer.max_epochs=1"))
+    # a file of the legacy (non-zip) pickle format, and a pickle weights_only refuses
+    import pickle
+    (out / "last.pt").write_bytes(b"\x00" * 64)
+    with pytest.raises(ParameterError, match=r"last.pt cannot be read"):
+        run(train_cfg(dataset, out, "trainer.max_epochs=1"))
+    with open(out / "last.pt", "wb") as fh:
+        torch.save({"f": pickle.loads}, fh)      # a function: refused by weights_only
+    with pytest.raises(ParameterError, match=r"last.pt cannot be read"):
+        run(train_cfg(dataset, out, "trainer.max_epochs=1"))
+    torch.save([1, 2, 3], out / "last.pt")       # loads, but is no checkpoint
+    with pytest.raises(ParameterError, match=r"last.pt is not a gearsim-checkpoint-1 checkpoint"):
+        run(train_cfg(dataset, out, "trainer.max_epochs=1"))
 
 
 def test_the_report_sets_the_results_against_the_targets():
@@ -1818,3 +1943,28 @@ def test_the_report_sets_the_results_against_the_targets():
                        ({"accuracy": 0.9}, "targets: unknown key")):
         with pytest.raises(ParameterError, match=words):
             _check_targets(OmegaConf.create({"targets": bad}))
+
+
+def test_the_main_jobs_recipe_is_a_named_experiment():
+    # make demo trains with experiment=rig_demo: the synchronous-average model, its encoder's
+    # no-shift rule, noise over 0-30 dB, 45 epochs on a cosine schedule; what the command line
+    # gives after it still wins
+    import re
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        plain = compose(config_name="train", overrides=["data.path=x.h5"])
+        demo = compose(config_name="train", overrides=["data.path=x.h5", "experiment=rig_demo"])
+        later = compose(config_name="train", overrides=["data.path=x.h5", "experiment=rig_demo",
+                                                        "trainer.max_epochs=3"])
+    assert plain.model._target_ == "train.models.WDCNN" and not plain.get("scheduler")
+    assert demo.model._target_ == "train.models.SynchronousAverages"
+    assert demo.model.inner._target_ == "train.models.WDCNN"
+    assert demo.data.augment.shift == 0 and list(demo.data.augment.snr_db) == [0, 30]
+    assert demo.data.augment.noise == plain.data.augment.noise        # the rest as by default
+    assert (demo.trainer.max_epochs, demo.trainer.patience) == (45, 45)
+    assert demo.scheduler._target_ == "train.schedules.Cosine" and demo.scheduler.epochs == 45
+    assert later.trainer.max_epochs == 3 and later.trainer.patience == 45
+    makefile = (ROOT / "Makefile").read_text()
+    assert re.search(r"^TRAINING := experiment=rig_demo$", makefile, re.M)
+    with pytest.raises(Exception, match="experiment"):
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            compose(config_name="train", overrides=["data.path=x.h5", "experiment=rig_dmeo"])

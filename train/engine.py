@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from hydra.utils import instantiate
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader
 
 from datagen.schema import CLASS_NAMES, SCHEMA_VERSION, DatasetError, check_dataset, read_window
@@ -31,6 +31,7 @@ from gearsim import ParameterError
 from . import distributed
 from .data import (SIZE_TARGETS, TASKS, GearWindows, channel_statistics, dataset_config,
                    fault_size_targets, instance_column, split_indices)
+from .models import TRUSTED_MODEL_TARGETS
 
 ANGLE_CHANNELS = ("pinion_angle",)
 
@@ -42,18 +43,19 @@ CHECKPOINT_KEYS = ("config", "model_state", "classes", "in_channels", "window_sa
 """What every checkpoint holds (besides its format and schema version)."""
 
 
-def _device(name: str) -> torch.device:
+def _device(name: str, field: str = "trainer.device") -> torch.device:
+    """``auto`` (CUDA when present, else the CPU), ``cpu``, ``cuda`` or ``cuda:N``."""
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     try:
         device = torch.device(name)
     except (RuntimeError, TypeError):
-        raise ParameterError(f"trainer.device must be auto, cpu, cuda or cuda:N, got "
+        raise ParameterError(f"{field} must be auto, cpu, cuda or cuda:N, got "
                              f"{name!r}") from None
     if device.type not in ("cpu", "cuda"):
-        raise ParameterError(f"trainer.device must be auto, cpu, cuda or cuda:N, got {name!r}")
+        raise ParameterError(f"{field} must be auto, cpu, cuda or cuda:N, got {name!r}")
     if device.type == "cuda" and not torch.cuda.is_available():
-        raise ParameterError(f"trainer.device={name}: no CUDA device is available here; use "
+        raise ParameterError(f"{field}={name}: no CUDA device is available here; use "
                              "auto or cpu")
     return device
 
@@ -348,18 +350,54 @@ def load_checkpoint(path, map_location="cpu"):
     missing = [k for k in CHECKPOINT_KEYS if k not in ck]
     if missing:
         raise ParameterError(f"checkpoint {path} is incomplete: no {', '.join(missing)}")
-    cfg = OmegaConf.create(ck["config"])
-    if (cfg.model.get("_target_") == "train.models.OrderTracked"
-            and "interpolation" not in cfg.model):
-        # trained before band-limited order tracking: keep the linear interpolation it learnt on
-        OmegaConf.update(cfg, "model.interpolation", "linear", force_add=True)
     try:
-        model = instantiate(cfg.model, in_channels=ck["in_channels"], classes=ck["classes"])
+        cfg = OmegaConf.create(ck["config"])
+        if not isinstance(cfg.get("model"), DictConfig):
+            raise ValueError("no model section")
+        if (cfg.model.get("_target_") == "train.models.OrderTracked"
+                and "interpolation" not in cfg.model):
+            # trained before band-limited order tracking: keep the linear interpolation it
+            # learnt on
+            OmegaConf.update(cfg, "model.interpolation", "linear", force_add=True)
+        # resolved first: an interpolation (oc.decode) could otherwise add a node after the check
+        model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
+    except Exception as exc:  # noqa: BLE001 - a malformed stored config
+        raise ParameterError(f"checkpoint {path} holds no readable model config: "
+                             f"{str(exc).splitlines()[0]}") from None
+    _check_model_targets(model_cfg, path)
+    try:
+        model = instantiate(model_cfg, in_channels=ck["in_channels"], classes=ck["classes"])
         model.load_state_dict(ck["model_state"])
     except Exception as exc:  # noqa: BLE001 - instantiation or state-dict mismatch
         raise ParameterError(f"checkpoint {path} does not match model {cfg.model._target_}: "
                              f"{str(exc).splitlines()[0]}") from None
     return model, ck
+
+
+#: the only Hydra keys a checkpoint's model config may hold besides parameters
+_MODEL_CONFIG_KEYS = {"_target_", "_recursive_"}
+
+
+def _check_model_targets(node, path, where="model") -> None:
+    """Refuse a stored model config that would make Hydra's ``instantiate`` build anything but
+    the models of :data:`train.models.TRUSTED_MODEL_TARGETS` (every nested ``_target_`` is
+    built too, before the model: a crafted checkpoint could otherwise call any importable
+    function; ``weights_only=True`` guards the pickle, not the config)."""
+    if isinstance(node, dict):
+        if "_target_" in node and node["_target_"] not in TRUSTED_MODEL_TARGETS:
+            raise ParameterError(
+                f"checkpoint {path}: {where}._target_ is {node['_target_']!r}, not one of the "
+                f"models it may build ({', '.join(sorted(TRUSTED_MODEL_TARGETS))}; add a model "
+                "class of your own to train.models.TRUSTED_MODEL_TARGETS to load it)")
+        for key, value in node.items():
+            if isinstance(key, str) and key.startswith("_") and key not in _MODEL_CONFIG_KEYS:
+                raise ParameterError(f"checkpoint {path}: {where}.{key} is not a model "
+                                     f"parameter; a checkpoint's model config may hold only "
+                                     f"parameters and {', '.join(sorted(_MODEL_CONFIG_KEYS))}")
+            _check_model_targets(value, path, f"{where}.{key}")
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            _check_model_targets(value, path, f"{where}[{i}]")
 
 
 def evaluation_split(checkpoint, path, split="auto") -> str:
@@ -405,7 +443,7 @@ def _resolve_split(split, path, info, paths, checkpoints) -> str:
 
 
 def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
-             eval_turns=None) -> dict:
+             eval_turns=None, device="auto") -> dict:
     """Metrics of a checkpoint on a dataset split; with ``out_dir`` the figures and every
     window's predictions (``predictions_<dataset>_<split>.csv``) written there.
 
@@ -414,7 +452,9 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     are those of its most probable classes. Every member must read the dataset's windows.
     ``eval_turns`` (synchronous-average models only) overrides the checkpoint's number of
     turns of the averages whose logits are averaged (``SynchronousAverages.eval_turns``).
+    ``device``: ``auto`` (CUDA when present, else the CPU), ``cpu``, ``cuda`` or ``cuda:N``.
     """
+    device = _device(device, "device")
     paths = [checkpoint] if isinstance(checkpoint, (str, Path)) else list(checkpoint)
     if not paths:
         raise ParameterError("checkpoint: give a path, or a non-empty list of paths")
@@ -444,8 +484,8 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
             raise ParameterError(f"checkpoint {c} has the classes {names}, this code's dataset "
                                  f"schema {dict((t, list(CLASS_NAMES[t])) for t in TASKS)}")
         ds = GearWindows(path, idx, ck["mean"], ck["std"])
-        _, probs, truth = _predict(model, _loader(ds, batch_size, False, 0, 0),
-                                   torch.device("cpu"))
+        _, probs, truth = _predict(model.to(device), _loader(ds, batch_size, False, 0, 0),
+                                   device)
         if "fault_size" in probs:
             sizes.append(fault_sizes_in_si(probs["fault_size"], ck))
         summed = ({t: probs[t] for t in TASKS} if summed is None
@@ -647,41 +687,6 @@ def _plot_by_snr(by_snr: dict, path: Path, title: str):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def _baseline(path_train, splits_eval, seed, train_idx=None):
-    """Condition indicators of gearsim.signals with a random forest, on the same splits
-    (trained on ``train_idx``, by default the whole training split)."""
-    import h5py
-    from sklearn.ensemble import RandomForestClassifier
-
-    from gearsim import signals
-
-    def features(path, idx):
-        with h5py.File(path, "r") as f:
-            sig = f["signals"]
-            out = []
-            for i in idx:
-                x = read_window(sig, int(i), path)[0].astype(np.float64)
-                ind = signals.condition_indicators(x)
-                _, a = signals.amplitude_spectrum(x, float(f.attrs["sample_rate"]))
-                bands = np.array_split(a, 16)
-                out.append([ind["rms"], ind["kurtosis"], ind["crest_factor"],
-                            *[float(np.log(b.mean() + 1e-30)) for b in bands]])
-        return np.array(out)
-
-    tr = split_indices(path_train, "train") if train_idx is None else train_idx
-    with h5py.File(path_train, "r") as f:
-        y = f["labels/fault_type"][()][tr]
-    clf = RandomForestClassifier(n_estimators=200, random_state=seed, n_jobs=-1)
-    clf.fit(features(path_train, tr), y)
-    out = {}
-    for name, (path, split) in splits_eval.items():
-        idx = split_indices(path, split)
-        with h5py.File(path, "r") as f:
-            yt = f["labels/fault_type"][()][idx]
-        out[name] = float(np.mean(clf.predict(features(path, idx)) == yt))
-    return out
 
 
 def _averaged_revolutions(info, speed_range_rpm) -> float:
@@ -909,10 +914,11 @@ EPOCH_SEED_STREAM = 0xE70C
 def _check_resumable(ck, cfg, meta, last) -> None:
     """A ``last.pt`` of another model, dataset layout or schema is a clear error, not a
     state-dict mismatch; what may change on resume: epochs, patience, augmentation, schedule."""
-    saved = OmegaConf.create(ck.get("config", "{}"))
-    if ck.get("format") != CHECKPOINT_FORMAT or ck.get("schema_version") != SCHEMA_VERSION:
+    if (not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT
+            or ck.get("schema_version") != SCHEMA_VERSION):
         raise ParameterError(f"{last} is not a {CHECKPOINT_FORMAT} checkpoint of schema "
                              f"{SCHEMA_VERSION}: choose another output_dir or trainer.resume=false")
+    saved = OmegaConf.create(ck.get("config", "{}"))
     for key, now, before in (
             ("model", _comparable_model(OmegaConf.to_container(cfg.model, resolve=True)),
              _comparable_model(OmegaConf.to_container(saved.get("model", {}), resolve=True))),
@@ -1022,6 +1028,7 @@ def _run(cfg, ctx) -> dict:
         raise ParameterError(f"trainer.loss_weights must be >= 0, got "
                              f"{dict(cfg.trainer.loss_weights)}")
     va_idx = split_indices(path, "val")
+    split_indices(path, "test")  # an empty test split fails here, not after the epochs
     sizes, size_scales = (None, None), None
     if size_weight > 0:
         (train_sizes, size_scales), (val_sizes, _) = (fault_size_targets(path, tr_idx),
@@ -1076,7 +1083,7 @@ def _run(cfg, ctx) -> dict:
         try:
             ck = torch.load(last, map_location="cpu" if ctx.distributed else device,
                             weights_only=True)
-        except (RuntimeError, EOFError, OSError) as exc:
+        except Exception as exc:  # noqa: BLE001 - torch raises many types for foreign files
             raise ParameterError(
                 f"{last} cannot be read ({str(exc).splitlines()[0]}): not a checkpoint of "
                 "this program, or one whose writing was cut short before 2026-12-22 (since "
@@ -1197,7 +1204,11 @@ def _finish(cfg, path, out_dir: Path, metrics: dict, train_idx) -> None:
     for name, (p, split) in evals.items():
         metrics[name] = evaluate(out_dir / "best.pt", p, split, out_dir=out_dir)
     if cfg.baseline:
-        metrics["baseline_fault_type_accuracy"] = _baseline(path, evals, cfg.seed, train_idx)
+        from .baseline import run_baseline
+        base = run_baseline(path, evals, cfg.seed, train_idx)
+        metrics["baseline_fault_type_accuracy"] = base["fault_type_accuracy"]
+        metrics["baseline_severity_macro_f1"] = base["severity_macro_f1"]
+        metrics["baseline_features"] = base["features"]
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     _report(out_dir, metrics, evals, cfg)
 
@@ -1210,14 +1221,26 @@ def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
                 if OmegaConf.select(cfg, "data.train_windows", default=None) is not None
                 else "") + ".", "",
              "| evaluation set | fault type acc. | fault type macro-F1 | severity macro-F1 | "
-             "location acc. | feature baseline acc. |", "|---|---|---|---|---|---|"]
+             "location acc. | feature baseline: fault type acc. | severity macro-F1 |",
+             "|---|---|---|---|---|---|---|"]
     base = metrics.get("baseline_fault_type_accuracy", {})
+    base_severity = metrics.get("baseline_severity_macro_f1", {})
     for name in evals:
         m = metrics[name]
         lines.append(f"| {name} | {m['fault_type']['accuracy']:.3f} | "
                      f"{m['fault_type']['macro_f1']:.3f} | {m['severity']['macro_f1']:.3f} | "
                      f"{m['location']['accuracy']:.3f} | "
-                     + (f"{base[name]:.3f} |" if name in base else "not run (baseline=false) |"))
+                     + (f"{base[name]:.3f} | {base_severity[name]:.3f} |" if name in base
+                        else "not run (baseline=false) | |"))
+    if "baseline_features" in metrics:
+        averaged = any(".pinion.fm4" in n for n in metrics["baseline_features"])
+        lines += ["", f"Feature baseline: a random forest per task on "
+                  f"{len(metrics['baseline_features'])} condition indicators of "
+                  "`gearsim.signals` per window (RMS, kurtosis, crest factor and 16 log band "
+                  "energies of each vibration channel"
+                  + ("; FM0, FM4, NA4, M6A, M8A and the energy ratio of the pinion's and the "
+                     "gear's synchronous averages" if averaged else "")
+                  + "; `train/baseline.py`)."]
     lines += _target_lines(metrics, evals, cfg)
     lines += [""]
     for name, (p, split) in evals.items():

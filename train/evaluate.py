@@ -35,7 +35,7 @@ def main(cfg: DictConfig) -> None:
         checkpoint = [str(c) for c in checkpoint]
     split = evaluation_split(checkpoint, cfg.data.path, cfg.data.split)
     m = evaluate(checkpoint, cfg.data.path, split, out_dir=cfg.out_dir,
-                 eval_turns=cfg.eval_turns)
+                 eval_turns=cfg.eval_turns, device=cfg.device)
     if cfg.out_dir is not None:  # everything, with what it was measured on
         record = {"checkpoint": checkpoint if isinstance(checkpoint, list) else [checkpoint],
                   "dataset": str(cfg.data.path), "split": split, **m}
@@ -43,6 +43,12 @@ def main(cfg: DictConfig) -> None:
          ).write_text(json.dumps(record, indent=2))
     print(f"{cfg.data.path}, split {split}" + (" (data.split=auto)"
                                                if cfg.data.split == "auto" else ""))
+    for t in TASKS:  # per class: precision, recall, and the confusion matrix's rows
+        print(class_table(t, m[t]))
+    if cfg.out_dir is None:
+        print("(out_dir=DIR writes the confusion matrices as figures, every window's "
+              "predictions and these metrics as JSON)")
+    # the machine-readable lines last
     print(json.dumps({t: {"accuracy": m[t]["accuracy"], "macro_f1": m[t]["macro_f1"]}
                       for t in TASKS}))
     if "by_snr" in m:  # fault-type accuracy by severity and SNR band: where it is lost
@@ -51,6 +57,23 @@ def main(cfg: DictConfig) -> None:
         print(json.dumps({"by_arrangement": m["by_arrangement"]}))
     if "fault_size" in m:  # a checkpoint with the fault-size head: its errors (m)
         print(json.dumps({"fault_size": m["fault_size"]}))
+
+
+def class_table(task: str, metrics: dict) -> str:
+    """A task's per-class precision and recall and its confusion matrix (rows the true
+    classes, columns the predicted ones, in the schema's class order) as plain text."""
+    from datagen.schema import CLASS_NAMES
+
+    names = CLASS_NAMES[task]
+    width = max(len(n) for n in names) + 2
+    lines = [f"{task}: {'class':<{width}}{'precision':>10}{'recall':>8}   confusion (rows true)"]
+    for name, row in zip(names, metrics["confusion"]):
+        p = metrics["precision"].get(name)
+        r = metrics["recall"].get(name)
+        lines.append(f"{'':{len(task) + 2}}{name:<{width}}"
+                     f"{'' if p is None else f'{p:.3f}':>10}{'' if r is None else f'{r:.3f}':>8}"
+                     f"   {' '.join(f'{c:5d}' for c in row)}")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

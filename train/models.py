@@ -11,7 +11,14 @@ from torch import nn
 __all__ = ["WDCNN", "ResNet1D", "SpectrumCNN", "OrderTracked", "SynchronousAverages",
            "MultiHead", "CentredView", "standardise", "order_track", "minus_mesh_average",
            "whiten", "clip_lines", "noise_floor", "integrate_twice", "mesh_smoothed",
-           "centre_on_event"]
+           "centre_on_event", "TRUSTED_MODEL_TARGETS"]
+
+#: the ``_target_``s a checkpoint's stored model config may name (``train.engine.
+#: load_checkpoint`` refuses any other, so a checkpoint file cannot make Hydra call an
+#: arbitrary function); a model class of your own is added here before loading its checkpoints
+TRUSTED_MODEL_TARGETS = {f"train.models.{name}" for name in
+                         ("WDCNN", "ResNet1D", "SpectrumCNN", "OrderTracked",
+                          "SynchronousAverages")}
 
 
 def standardise(x, eps: float = 1e-8):

@@ -2,7 +2,8 @@
 
 A recording from a rig (CSV, NPY, WAV or MATLAB .mat) is cut into windows of the checkpoint's
 length; each window is classified and the probabilities are averaged over the recording. The
-command prints one line per window and, last, the aggregate as one JSON object; ``out`` also
+command prints one line per window (each task's class and its probability) and, last, the
+aggregate as one JSON object; ``out`` also
 writes every window's predictions and probabilities to a CSV file (written whole or not at all).
 """
 
@@ -123,8 +124,10 @@ def main(cfg: DictConfig) -> None:
     r = predict_recording(cfg.checkpoint, cfg.input, cfg.sample_rate, cfg.rpm, cfg.variable,
                           cfg.get("eval_turns"))
     tasks = [t for t in r["per_window"] if t != "fault_size"]
-    for i in range(r["windows"]):
-        print(f"window {i}: " + ", ".join(f"{t} {r['per_window'][t][i]}" for t in tasks))
+    for i in range(r["windows"]):  # each task's class and its probability
+        print(f"window {i}: " + ", ".join(
+            f"{t} {r['per_window'][t][i]} ({r['probabilities'][t][r['per_window'][t][i]][i]:.2f})"
+            for t in tasks))
     if cfg.get("out"):
         print(f"per-window predictions written to {write_predictions(r, cfg.out)}")
     if r["warning"]:
