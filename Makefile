@@ -13,11 +13,11 @@ SHIFTED_INSTANCES ?= 300
 RECORD_SECONDS ?= 3.5
 WINDOW_SAMPLES ?= 65536
 RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=$(WINDOW_SAMPLES) windows_per_instance=1 record_duration=$(RECORD_SECONDS)
-# trained on its cached averages (train/cache.py), with noise at an SNR drawn from 0-30 dB for
-# the noisier rig_shifted domain; 45 epochs on a cosine schedule (the first stride of 2 costs
-# about 1.6x an epoch of the stride of 4 and learns faster: docs/training.md, "A finer first
-# stride")
-TRAINING := model=tsa_cnn data.augment.shift=0 "data.augment.snr_db=[0,30]" trainer.max_epochs=45 trainer.patience=45 scheduler=cosine
+# trained on its cached averages (train/cache.py) with the recipe conf/experiment/rig_demo.yaml:
+# model=tsa_cnn, noise at an SNR drawn from 0-30 dB for the noisier rig_shifted domain, 45
+# epochs on a cosine schedule (the first stride of 2 costs about 1.6x an epoch of the stride of
+# 4 and learns faster: docs/training.md, "A finer first stride")
+TRAINING := experiment=rig_demo
 
 .PHONY: setup demo test bench validation
 

@@ -1,10 +1,11 @@
-# python -m train data.path=FILE [model=cnn1d|resnet1d|...] [scheduler=none|cosine] [trainer.max_epochs=...] [seed=...]
+# python -m train data.path=FILE [experiment=rig_demo] [model=cnn1d|resnet1d|...] [scheduler=none|cosine] [trainer.max_epochs=...] [seed=...]
 defaults:
   - data: default
   - model: cnn1d
   - optim: adamw
   - scheduler: none
   - trainer: default
+  - experiment: null     # a named recipe over the groups, e.g. experiment=rig_demo (make demo)
   - _self_
 
 seed: 0
