@@ -1,7 +1,9 @@
 # The two commands of the README: `make demo` (the main job) and `make test`.
 PY := .venv/bin/python
 OUT ?= outputs/demo
-TRAIN_INSTANCES ?= 4500
+# 3000 records since 2026-12-24 (4500 before: 16-19 min on that day's slower machine, over the
+# issue's 15; 3000 took 13.1 min and cost 2 points of fault type, docs/training.md)
+TRAIN_INSTANCES ?= 3000
 SHIFTED_INSTANCES ?= 300
 # the demo's datasets: 3.5 s records with the shaft encoder, one 65536-sample window each, for
 # the synchronous-average classifier (model=tsa_cnn, the best measured; docs/training.md): its

@@ -261,12 +261,7 @@ def _angular_resample(signal, sample_rate, shaft_angle, speed_rpm, samples_per_r
         lanczos_lobes = check_integer("lanczos_lobes", lanczos_lobes, minimum=2)
         margin = min(int(math.ceil(lanczos_lobes * stretch)), (n - 2) // 2)
     elif method == "filtered_cubic":
-        from scipy.signal import butter, sosfiltfilt
-        # the edge as a fraction of the raw Nyquist rate: 1 / stretch (cutoff times the lower
-        # of the two Nyquist rates); sosfiltfilt pads the ends, and the margin of an 8-lobe
-        # kernel keeps the filter's start-up out of the grid as well
-        sos = butter(FILTERED_CUBIC_ORDER, min(1.0 / stretch, 0.999), output="sos")
-        x = sosfiltfilt(sos, x, axis=-1)
+        # the margin of an 8-lobe kernel keeps the filter's start-up out of the grid
         margin = min(int(math.ceil(8 * stretch)), (n - 2) // 2)
     step = 2 * math.pi / samples_per_rev
     first = int(math.ceil((angle[margin] - angle[0]) / step - 1e-9))   # first step index
@@ -276,6 +271,12 @@ def _angular_resample(signal, sample_rate, shaft_angle, speed_rpm, samples_per_r
         raise ParameterError("the signal must cover at least one shaft revolution"
                              + (" (after the interpolation kernel's margins)" if margin else ""))
     grid = angle[0] + (first + np.arange(revs * samples_per_rev)) * step
+    if method == "filtered_cubic":  # after the check of the revolutions: a clear error first
+        from scipy.signal import butter, sosfiltfilt
+        # the edge as a fraction of the raw Nyquist rate: 1 / stretch (cutoff times the lower
+        # of the two Nyquist rates); sosfiltfilt pads the ends (at most the signal's length)
+        sos = butter(FILTERED_CUBIC_ORDER, min(1.0 / stretch, 0.999), output="sos")
+        x = sosfiltfilt(sos, x, axis=-1, padlen=min(3 * (2 * len(sos) + 1), n - 1))
     if method in ("cubic", "filtered_cubic"):
         from scipy.interpolate import CubicSpline
         return CubicSpline(angle, x, axis=-1)(grid), grid, first

@@ -71,3 +71,11 @@ def test_a_window_shorter_than_a_revolution_gives_zeros_for_that_average():
     for shaft in ("pinion", "gear"):
         assert all(f[f"housing_acceleration.{shaft}.{k}"] == 0.0 for k in TSA_INDICATORS)
     assert f["housing_acceleration.rms"] > 0
+
+
+def test_an_encoder_that_stalls_gives_zeros_for_the_averages_not_an_error():
+    window, channels = _window(2.0, "gear")
+    window[1, 5000] = window[1, 4999]          # one repeated count
+    f = _named(indicator_features(window, channels, FS, (PINION, GEAR)), channels)
+    assert all(f[f"housing_acceleration.gear.{k}"] == 0.0 for k in TSA_INDICATORS)
+    assert f["housing_acceleration.kurtosis"] > 0

@@ -116,6 +116,9 @@ def test_band_limited_tsa_of_high_mesh_harmonics():
     assert np.sqrt(np.mean((tsa - expected) ** 2) / np.mean(expected ** 2)) < 1.2 * err["cubic"]
     with pytest.raises(ParameterError, match="method"):
         sg.angular_resample(x, fs, shaft_angle=angle, method="linear")
+    for method in ("lanczos", "filtered_cubic", "cubic"):   # too short: the same clear error
+        with pytest.raises(ParameterError, match="at least one shaft revolution"):
+            sg.time_synchronous_average(x[:20], fs, shaft_angle=angle[:20], method=method)
 
 
 def test_indicator_values_of_known_signals():

@@ -130,7 +130,8 @@ def test_a_training_subset_for_learning_curves(dataset, tmp_path, monkeypatch):
     def baseline(path, evals, seed, train_idx=None):
         baseline_on.append(train_idx)
         return {"fault_type_accuracy": {name: 0.5 for name in evals},
-                "severity_macro_f1": {name: 0.5 for name in evals}, "features": ["x"]}
+                "severity_macro_f1": {name: 0.5 for name in evals}, "features": ["x"],
+                "windows_without_averages": {}}
 
     monkeypatch.setattr(train.baseline, "run_baseline", baseline)
     m = run(train_cfg(dataset, tmp_path / "s", "data.train_windows=5", "trainer.max_epochs=1",
@@ -193,6 +194,8 @@ def test_checkpoint_of_another_model_or_a_foreign_file_is_refused(dataset, tmp_p
 def test_a_checkpoints_config_cannot_make_hydra_call_a_function(dataset, tmp_path, capsys):
     # weights_only=True guards the pickle; the stored config is YAML that Hydra instantiates,
     # and a nested _target_ is built before the model: it must name one of the models
+    import re
+
     import yaml
     run(train_cfg(dataset, tmp_path / "a", "trainer.max_epochs=1"))
     good = torch.load(tmp_path / "a" / "best.pt", weights_only=True)
@@ -213,10 +216,23 @@ def test_a_checkpoints_config_cannot_make_hydra_call_a_function(dataset, tmp_pat
         # an interpolation that decodes into a node: checked after resolution
         (lambda m: m.update(width="${oc.decode:'{_target_: builtins.print, _args_: [x]}'}"),
          "model.width._target_ is 'builtins.print'"),
+        # an escaped one, which the first resolution turns into an interpolation that
+        # instantiate would resolve again
+        (lambda m: m.update(width="\\${oc.create:{_target_: builtins.print, _args_: [x]}}"),
+         "model.width is an interpolation after its config was resolved"),
+        (lambda m: m.update(_target_=["train.models.WDCNN"]), "model._target_ is ['train"),
     ]
     for i, (edit, words) in enumerate(cases):
-        with pytest.raises(ParameterError, match=words.replace(".", r"\.")):
+        with pytest.raises(ParameterError, match=re.escape(words)):
             load_checkpoint(crafted(edit, f"crafted{i}.pt"))
+    # the arguments merged into the config beside it: the heads and the channels
+    node = {"_target_": "builtins.print", "_args_": [marker]}
+    for i, change in enumerate(({"classes": dict(good["classes"], fault_type=node)},
+                                {"classes": dict(good["classes"], extra=3)},
+                                {"in_channels": node}, {"in_channels": "1"})):
+        torch.save(dict(good, **change), tmp_path / f"heads{i}.pt")
+        with pytest.raises(ParameterError, match="are not those of this code's schema"):
+            load_checkpoint(tmp_path / f"heads{i}.pt")
     assert marker not in capsys.readouterr().out
     with pytest.raises(ParameterError, match="no readable model config"):
         load_checkpoint(crafted(lambda m: m.clear() or m.update(a="${missing}"), "res.pt"))
@@ -1131,6 +1147,7 @@ def test_the_feature_baseline_uses_the_synchronous_averages_where_there_is_an_en
     evals = {"test": (encoder_dataset, "test")}
     serial = baseline.run_baseline(encoder_dataset, evals, 0, workers=1)
     assert serial["synchronous_averages"]
+    assert serial["windows_without_averages"] == {"train": 0, "test": 0}
     assert "housing_acceleration.gear.na4" in serial["features"]
     assert len(serial["features"]) == 3 + baseline.BANDS + 2 * len(baseline.TSA_INDICATORS)
     x = baseline._features(encoder_dataset, split_indices(encoder_dataset, "test"), (26, 31),

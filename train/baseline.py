@@ -80,7 +80,8 @@ def indicator_features(window, channels, sample_rate: float, teeth=None) -> np.n
     -------
     ndarray (features,), float64; an indicator that is not finite (a constant window) is 0,
     and so are a shaft's average's indicators where the window holds less than one revolution
-    of it.
+    of it or its encoder angle does not increase at every sample (a recording's encoder that
+    stalls or steps back).
     """
     x = np.asarray(window, dtype=np.float64)
     channels = list(channels)
@@ -104,9 +105,12 @@ def indicator_features(window, channels, sample_rate: float, teeth=None) -> np.n
                         v, sample_rate, shaft_angle=shaft_angle,
                         samples_per_rev=SAMPLES_PER_MESH * z, method=RESAMPLING)
                 except ParameterError as exc:
-                    if "at least one shaft revolution" not in str(exc):
+                    # less than a revolution, or a recording's encoder that stalls or steps
+                    # back a count: no average (counted by run_baseline)
+                    if not any(w in str(exc) for w in ("at least one shaft revolution",
+                                                       "shaft_angle must be increasing")):
                         raise
-                    out += [0.0] * len(TSA_INDICATORS)  # less than a revolution: no average
+                    out += [0.0] * len(TSA_INDICATORS)
                     continue
                 ind = signals.condition_indicators(v, tsa, z)
                 out += [ind[k] for k in TSA_INDICATORS]
@@ -146,10 +150,15 @@ def _features(path, idx, teeth, workers=None):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(max_workers=min(workers, len(chunks)),
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks)),
+                               mp_context=multiprocessing.get_context("spawn"))
+    try:
         parts = list(pool.map(_features_of, [path] * len(chunks), chunks,
                               [teeth] * len(chunks)))
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)   # a failed chunk: the rest not run
+        raise
+    pool.shutdown(wait=True)
     return np.concatenate(parts)
 
 
@@ -158,7 +167,8 @@ def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=None) ->
     them on ``splits_eval`` ({name: (path, split)}).
 
     Returns ``{"fault_type_accuracy": {name: float}, "severity_macro_f1": {name: float},
-    "features": [names], "synchronous_averages": bool}``. The synchronous averages' indicators
+    "features": [names], "synchronous_averages": bool, "windows_without_averages": {"train"
+    or name: int}}``. The synchronous averages' indicators
     are used where the training data has a ``pinion_angle`` channel and a gear pair; an
     evaluation set must then have them too (the same features). ``workers``: processes for the
     features (default: the cores this process may use).
@@ -177,12 +187,19 @@ def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=None) ->
     for task, y in labels.items():
         forests[task] = RandomForestClassifier(n_estimators=200, random_state=seed, n_jobs=-1)
         forests[task].fit(features, y)
-    out = {"fault_type_accuracy": {}, "severity_macro_f1": {},
-           "features": feature_names(info["channels"], teeth),
-           "synchronous_averages": teeth is not None}
+    names = feature_names(info["channels"], teeth)
+    averaged = np.array([".pinion." in n or ".gear." in n for n in names])
+
+    def without_averages(x):  # windows whose averages all read 0 (too short, stalled encoder)
+        return int(np.sum(np.all(x[:, averaged] == 0, axis=1))) if averaged.any() else 0
+
+    out = {"fault_type_accuracy": {}, "severity_macro_f1": {}, "features": names,
+           "synchronous_averages": teeth is not None,
+           "windows_without_averages": {"train": without_averages(features)}}
     for name, (path, split) in splits_eval.items():
         idx = split_indices(path, split)
         x = _features(path, idx, teeth, workers)
+        out["windows_without_averages"][name] = without_averages(x)
         with h5py.File(path, "r") as f:
             truth = {t: f[f"labels/{t}"][()][idx] for t in labels}
         out["fault_type_accuracy"][name] = float(np.mean(

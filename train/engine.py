@@ -365,8 +365,20 @@ def load_checkpoint(path, map_location="cpu"):
         raise ParameterError(f"checkpoint {path} holds no readable model config: "
                              f"{str(exc).splitlines()[0]}") from None
     _check_model_targets(model_cfg, path)
+    # the two arguments merged into the config: plain numbers of the shapes this code writes
+    # (a node in them would be built by Hydra as well)
+    heads = dict(CLASS_COUNTS, fault_size=len(SIZE_TARGETS))
+    classes = ck["classes"]
+    if (not isinstance(classes, dict) or set(classes) - set(heads)
+            or any(classes.get(t) != CLASS_COUNTS[t] for t in TASKS)
+            or classes.get("fault_size", heads["fault_size"]) != heads["fault_size"]
+            or type(ck["in_channels"]) is not int or ck["in_channels"] < 1):
+        raise ParameterError(f"checkpoint {path}: its heads {classes!r} or input channels "
+                             f"{ck['in_channels']!r} are not those of this code's schema "
+                             f"({CLASS_COUNTS}, optionally fault_size "
+                             f"{heads['fault_size']}; a whole number of channels)")
     try:
-        model = instantiate(model_cfg, in_channels=ck["in_channels"], classes=ck["classes"])
+        model = instantiate(model_cfg, in_channels=ck["in_channels"], classes=dict(classes))
         model.load_state_dict(ck["model_state"])
     except Exception as exc:  # noqa: BLE001 - instantiation or state-dict mismatch
         raise ParameterError(f"checkpoint {path} does not match model {cfg.model._target_}: "
@@ -383,8 +395,14 @@ def _check_model_targets(node, path, where="model") -> None:
     the models of :data:`train.models.TRUSTED_MODEL_TARGETS` (every nested ``_target_`` is
     built too, before the model: a crafted checkpoint could otherwise call any importable
     function; ``weights_only=True`` guards the pickle, not the config)."""
+    if isinstance(node, str) and "${" in node:
+        # resolved once already: what is left would be resolved again by instantiate (an
+        # escaped \${oc.create:...} comes out of the first resolution as one)
+        raise ParameterError(f"checkpoint {path}: {where} is an interpolation after its "
+                             f"config was resolved ({node!r}); a model parameter is plain data")
     if isinstance(node, dict):
-        if "_target_" in node and node["_target_"] not in TRUSTED_MODEL_TARGETS:
+        if "_target_" in node and (not isinstance(node["_target_"], str)
+                                   or node["_target_"] not in TRUSTED_MODEL_TARGETS):
             raise ParameterError(
                 f"checkpoint {path}: {where}._target_ is {node['_target_']!r}, not one of the "
                 f"models it may build ({', '.join(sorted(TRUSTED_MODEL_TARGETS))}; add a model "
@@ -1209,6 +1227,7 @@ def _finish(cfg, path, out_dir: Path, metrics: dict, train_idx) -> None:
         metrics["baseline_fault_type_accuracy"] = base["fault_type_accuracy"]
         metrics["baseline_severity_macro_f1"] = base["severity_macro_f1"]
         metrics["baseline_features"] = base["features"]
+        metrics["baseline_windows_without_averages"] = base["windows_without_averages"]
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     _report(out_dir, metrics, evals, cfg)
 
@@ -1241,6 +1260,12 @@ def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
                   + ("; FM0, FM4, NA4, M6A, M8A and the energy ratio of the pinion's and the "
                      "gear's synchronous averages" if averaged else "")
                   + "; `train/baseline.py`)."]
+        missing = {k: v for k, v in metrics.get("baseline_windows_without_averages", {}).items()
+                   if v}
+        if averaged and missing:
+            lines += ["", "Windows whose synchronous averages the baseline could not take (less "
+                      "than a revolution, or an encoder that stalls), their indicators 0: "
+                      + ", ".join(f"{k} {v}" for k, v in missing.items()) + "."]
     lines += _target_lines(metrics, evals, cfg)
     lines += [""]
     for name, (p, split) in evals.items():
