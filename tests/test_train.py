@@ -56,6 +56,8 @@ def test_train_writes_metrics_report_and_safe_checkpoints(dataset, tmp_path):
     assert (f"| test: fault type accuracy >= 0.99 | {acc:.3f} | "
             f"{'yes' if acc >= 0.99 else '**no**'} |") in report
     assert "rig_shifted: not evaluated" in report   # no extra_eval set of that stem
+    from train.engine import fault_type_errors      # a target missed: where the errors lie
+    assert fault_type_errors("test", m["test"]) in report
     ck = torch.load(tmp_path / "a" / "best.pt", weights_only=True)
     assert ck["format"].startswith("gearsim-checkpoint")
     model, _ = load_checkpoint(tmp_path / "a" / "best.pt")
@@ -1936,6 +1938,24 @@ def test_a_checkpoint_is_written_whole_or_not_at_all(tmp_path, monkeypatch, data
     torch.save([1, 2, 3], out / "last.pt")       # loads, but is no checkpoint
     with pytest.raises(ParameterError, match=r"last.pt is not a gearsim-checkpoint-1 checkpoint"):
         run(train_cfg(dataset, out, "trainer.max_epochs=1"))
+
+
+def test_the_report_says_where_the_fault_type_errors_lie():
+    from train.engine import fault_type_errors
+    # rows true, columns predicted: healthy, crack, spall, crack + spall
+    c = [[10, 1, 0, 0], [2, 8, 0, 1], [3, 0, 7, 4], [0, 2, 5, 6]]
+    by = {"rows": [{"severity": "1", "windows": 4, "called_healthy": 0.5},
+                   {"severity": "2", "windows": 6, "called_healthy": 0.5}]}
+    text = fault_type_errors("test", {"fault_type": {"confusion": c}, "by_snr": by})
+    assert text.startswith("Of the 18 fault-type errors on `test` (36.7% of its 49 windows): ")
+    for part in ("5 windows with a fault called healthy (2 of them level 1)",
+                 "1 window without a fault called faulty",
+                 "9 windows: a spall and a crack + spall taken for each other",
+                 "3 windows: a crack and a crack + spall taken for each other"):
+        assert part in text
+    assert "a crack and a spall" not in text     # none of those
+    assert fault_type_errors("x", {"fault_type": {"confusion": np.eye(4).tolist()}}) == (
+        "On `x` no fault-type errors.")
 
 
 def test_the_report_sets_the_results_against_the_targets():

@@ -140,10 +140,48 @@ def _target_lines(metrics: dict, evals: dict, cfg) -> list:
     if shifted is not None and shifted not in evals:
         lines.append(f"| {shifted}: not evaluated (no data.extra_eval set of that stem) | | |")
     if not all(ok for _, _, ok in rows):
-        lines += ["", "Where the losses come from (noise at level 1, a crack + spall on one "
-                  "tooth taken for a spall) and what was tried: `docs/training.md`, section "
-                  "\"Model quality: where it stands and why\"."]
+        lines += [""] + [line for name in evals if name in metrics
+                         for line in [fault_type_errors(name, metrics[name])] if line]
+        lines += ["", "Where such losses come from and what was tried: `docs/training.md`, "
+                  "section \"Model quality: where it stands and why\"."]
     return lines
+
+
+def fault_type_errors(name: str, metrics: dict) -> str:
+    """One sentence on where a set's fault-type errors lie, from its confusion matrix (rows
+    true, columns predicted, in :data:`CLASS_NAMES` order) and, where recorded, its breakdown
+    by severity and SNR: faulty windows called healthy (how many of level 1), a spall and a
+    crack + spall taken for each other, a crack and a crack + spall, the rest; "" for none."""
+    names = list(CLASS_NAMES["fault_type"])
+    c = np.asarray(metrics.get("fault_type", {}).get("confusion", []))
+    if c.shape != (len(names), len(names)):
+        return ""
+    h, crack, spall, both = (names.index(k) for k in ("healthy", "crack", "spall", "crack_spall"))
+    errors = int(c.sum() - np.trace(c))
+    if errors == 0:
+        return f"On `{name}` no fault-type errors."
+    def windows(k):
+        return f"{k} window{'' if k == 1 else 's'}"
+
+    called_healthy = int(c[[crack, spall, both], h].sum())
+    parts = [f"{windows(called_healthy)} with a fault called healthy"]
+    by = metrics.get("by_snr")
+    if by and called_healthy:
+        level1 = sum(r["called_healthy"] * r["windows"] for r in by["rows"]
+                     if r["severity"] == "1")
+        parts[0] += f" ({int(round(level1))} of them level 1)"
+    pairs = (("a spall and a crack + spall taken for each other", spall, both),
+             ("a crack and a crack + spall taken for each other", crack, both),
+             ("a crack and a spall taken for each other", crack, spall))
+    false_alarms = int(c[h, [crack, spall, both]].sum())
+    if false_alarms:
+        parts.append(f"{windows(false_alarms)} without a fault called faulty")
+    for words, a, b in pairs:  # with the two above, every off-diagonal cell once
+        k = int(c[a, b] + c[b, a])
+        if k:
+            parts.append(f"{windows(k)}: {words}")
+    return (f"Of the {errors} fault-type errors on `{name}` ({errors / c.sum():.1%} of its "
+            f"{int(c.sum())} windows): " + ", ".join(parts) + ".")
 
 
 def _evaluation_sets(cfg) -> dict:
