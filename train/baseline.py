@@ -7,10 +7,11 @@ Per vibration channel of a window (every channel but an encoder's ``pinion_angle
   its amplitude spectrum;
 * where the window has a ``pinion_angle`` channel and the dataset its gear pair, the classic
   indicators of the time-synchronous averages (Stewart 1977, Zakrajsek 1993, Lebold 2000): FM0,
-  FM4, NA4, M6A, M8A and the energy ratio of the pinion's average and of the gear's (whose
-  angle is the pinion's times the tooth ratio), averaged over every whole revolution the
-  window holds by band-limited angular resampling (:func:`gearsim.signals.
-  time_synchronous_average`).
+  FM4, NA4, M6A, M8A and the energy ratio of the pinion's average and of the gear's, over
+  every whole revolution of each that the window holds: one band-limited resampling of the
+  window onto 16 points per tooth mesh of the pinion's angle (:func:`gearsim.signals.
+  angular_resample`, ``method="filtered_cubic"``), on which a pinion revolution is
+  16 z_pinion points and a gear revolution 16 z_gear (as in ``model=tsa_cnn``).
 
 Two forests, one for the fault type and one for the severity, are trained on the training
 split's windows and scored on each evaluation set: the fault type's accuracy and the
@@ -97,24 +98,40 @@ def indicator_features(window, channels, sample_rate: float, teeth=None) -> np.n
         _, a = signals.amplitude_spectrum(v, sample_rate)
         out += [float(np.log(b.mean() + 1e-30)) for b in np.array_split(a, BANDS)]
         if use_tsa:
-            pinion_teeth, gear_teeth = (int(t) for t in teeth)
-            for z, shaft_angle in ((pinion_teeth, angle),
-                                   (gear_teeth, angle * pinion_teeth / gear_teeth)):
-                try:
-                    tsa, _ = signals.time_synchronous_average(
-                        v, sample_rate, shaft_angle=shaft_angle,
-                        samples_per_rev=SAMPLES_PER_MESH * z, method=RESAMPLING)
-                except ParameterError as exc:
-                    # less than a revolution, or a recording's encoder that stalls or steps
-                    # back a count: no average (counted by run_baseline)
-                    if not any(w in str(exc) for w in ("at least one shaft revolution",
-                                                       "shaft_angle must be increasing")):
-                        raise
-                    out += [0.0] * len(TSA_INDICATORS)
-                    continue
-                ind = signals.condition_indicators(v, tsa, z)
-                out += [ind[k] for k in TSA_INDICATORS]
+            out += _average_indicators(v, angle, sample_rate, *(int(t) for t in teeth))
     return np.nan_to_num(np.array(out, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+
+
+def _average_indicators(v, angle, sample_rate, pinion_teeth, gear_teeth) -> list:
+    """The indicators of both shafts' synchronous averages of one channel ``v``: one
+    resampling onto :data:`SAMPLES_PER_MESH` points per tooth mesh of the pinion's angle (a
+    gear revolution is then ``gear_teeth`` meshes of the same grid, as in ``tsa_cnn``), its
+    whole pinion revolutions averaged for the pinion and its whole gear revolutions for the
+    gear. Zeros for a shaft of which the window holds less than a revolution, and for both
+    where the encoder stalls or steps back."""
+    try:
+        y, _ = signals.angular_resample(v, sample_rate, shaft_angle=angle,
+                                        samples_per_rev=SAMPLES_PER_MESH * pinion_teeth,
+                                        method=RESAMPLING)
+    except ParameterError as exc:
+        # less than a pinion revolution, or a recording's encoder that stalls or steps back
+        # a count: no average (counted by run_baseline)
+        if not any(w in str(exc) for w in ("at least one shaft revolution",
+                                           "shaft_angle must be increasing")):
+            raise
+        return [0.0] * (2 * len(TSA_INDICATORS))
+    out = []
+    for z in (pinion_teeth, gear_teeth):
+        per_rev = SAMPLES_PER_MESH * z
+        revs = y.size // per_rev
+        if revs < 1:
+            out += [0.0] * len(TSA_INDICATORS)
+            continue
+        # the indicators do not depend on where the averaged revolution starts
+        tsa = y[:revs * per_rev].reshape(revs, per_rev).mean(axis=0)
+        ind = signals.condition_indicators(v, tsa, z)
+        out += [ind[k] for k in TSA_INDICATORS]
+    return out
 
 
 def _teeth(path):

@@ -140,7 +140,7 @@ def _target_lines(metrics: dict, evals: dict, cfg) -> list:
     if shifted is not None and shifted not in evals:
         lines.append(f"| {shifted}: not evaluated (no data.extra_eval set of that stem) | | |")
     if not all(ok for _, _, ok in rows):
-        lines += [""] + [line for name in evals if name in metrics
+        lines += [""] + [f"- {line}" for name in evals if name in metrics
                          for line in [fault_type_errors(name, metrics[name])] if line]
         lines += ["", "Where such losses come from and what was tried: `docs/training.md`, "
                   "section \"Model quality: where it stands and why\"."]
