@@ -79,3 +79,12 @@ def test_an_encoder_that_stalls_gives_zeros_for_the_averages_not_an_error():
     f = _named(indicator_features(window, channels, FS, (PINION, GEAR)), channels)
     assert all(f[f"housing_acceleration.gear.{k}"] == 0.0 for k in TSA_INDICATORS)
     assert f["housing_acceleration.kurtosis"] > 0
+
+
+def test_a_window_of_little_more_than_a_gear_revolution_gives_both_averages():
+    # 0.11 s at 1000 rpm: 1.83 pinion and 1.48 gear revolutions. The grid runs over whole
+    # revolutions of the slower shaft (the gear), so both averages get one revolution
+    window, channels = _window(0.11, "gear")
+    f = _named(indicator_features(window, channels, FS, (PINION, GEAR)), channels)
+    for shaft in ("pinion", "gear"):
+        assert f[f"housing_acceleration.{shaft}.energy_ratio"] > 0

@@ -8,10 +8,10 @@ Per vibration channel of a window (every channel but an encoder's ``pinion_angle
 * where the window has a ``pinion_angle`` channel and the dataset its gear pair, the classic
   indicators of the time-synchronous averages (Stewart 1977, Zakrajsek 1993, Lebold 2000): FM0,
   FM4, NA4, M6A, M8A and the energy ratio of the pinion's average and of the gear's, over
-  every whole revolution of each that the window holds: one band-limited resampling of the
-  window onto 16 points per tooth mesh of the pinion's angle (:func:`gearsim.signals.
-  angular_resample`, ``method="filtered_cubic"``), on which a pinion revolution is
-  16 z_pinion points and a gear revolution 16 z_gear (as in ``model=tsa_cnn``).
+  the whole revolutions of each in one band-limited resampling of the window onto 16 points
+  per tooth mesh (:func:`gearsim.signals.angular_resample`, ``method="filtered_cubic"``), on
+  which a pinion revolution is 16 z_pinion points and a gear revolution 16 z_gear (as in
+  ``model=tsa_cnn``), over whole revolutions of the slower shaft.
 
 Two forests, one for the fault type and one for the severity, are trained on the training
 split's windows and scored on each evaluation set: the fault type's accuracy and the
@@ -104,14 +104,16 @@ def indicator_features(window, channels, sample_rate: float, teeth=None) -> np.n
 
 def _average_indicators(v, angle, sample_rate, pinion_teeth, gear_teeth) -> list:
     """The indicators of both shafts' synchronous averages of one channel ``v``: one
-    resampling onto :data:`SAMPLES_PER_MESH` points per tooth mesh of the pinion's angle (a
-    gear revolution is then ``gear_teeth`` meshes of the same grid, as in ``tsa_cnn``), its
-    whole pinion revolutions averaged for the pinion and its whole gear revolutions for the
-    gear. Zeros for a shaft of which the window holds less than a revolution, and for both
-    where the encoder stalls or steps back."""
+    resampling onto :data:`SAMPLES_PER_MESH` points per tooth mesh (a revolution of a shaft is
+    then its teeth times that many points of the same grid, as in ``tsa_cnn``), over whole
+    revolutions of the slower shaft (the one with more teeth, so that the grid holds as many
+    of its revolutions as the window does), each shaft's whole revolutions of it averaged.
+    Zeros for a shaft of which the window holds less than a revolution, and for both where
+    the encoder stalls or steps back."""
+    slower = max(pinion_teeth, gear_teeth)
     try:
-        y, _ = signals.angular_resample(v, sample_rate, shaft_angle=angle,
-                                        samples_per_rev=SAMPLES_PER_MESH * pinion_teeth,
+        y, _ = signals.angular_resample(v, sample_rate, shaft_angle=angle * pinion_teeth / slower,
+                                        samples_per_rev=SAMPLES_PER_MESH * slower,
                                         method=RESAMPLING)
     except ParameterError as exc:
         # less than a pinion revolution, or a recording's encoder that stalls or steps back
