@@ -129,7 +129,7 @@ def test_a_training_subset_for_learning_curves(dataset, tmp_path, monkeypatch):
     import train.baseline
     baseline_on = []
 
-    def baseline(path, evals, seed, train_idx=None):
+    def baseline(path, evals, seed, train_idx=None, workers=1):
         baseline_on.append(train_idx)
         return {"fault_type_accuracy": {name: 0.5 for name in evals},
                 "severity_macro_f1": {name: 0.5 for name in evals}, "features": ["x"],

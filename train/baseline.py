@@ -181,7 +181,7 @@ def _features(path, idx, teeth, workers=None):
     return np.concatenate(parts)
 
 
-def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=None) -> dict:
+def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=1) -> dict:
     """Train the two forests on ``path_train``'s training split (or on ``train_idx``) and score
     them on ``splits_eval`` ({name: (path, split)}).
 
@@ -190,7 +190,9 @@ def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=None) ->
     or name: int}}``. The synchronous averages' indicators
     are used where the training data has a ``pinion_angle`` channel and a gear pair; an
     evaluation set must then have them too (the same features). ``workers``: processes for the
-    features (default: the cores this process may use).
+    features (None: the cores this process may use, as ``python -m train`` does). More than
+    one spawns processes, which re-import the caller's main module: in a script, call it
+    under ``if __name__ == "__main__":``.
     """
     import h5py
     from sklearn.ensemble import RandomForestClassifier

@@ -1261,7 +1261,7 @@ def _finish(cfg, path, out_dir: Path, metrics: dict, train_idx) -> None:
         metrics[name] = evaluate(out_dir / "best.pt", p, split, out_dir=out_dir)
     if cfg.baseline:
         from .baseline import run_baseline
-        base = run_baseline(path, evals, cfg.seed, train_idx)
+        base = run_baseline(path, evals, cfg.seed, train_idx, workers=None)  # every core
         metrics["baseline_fault_type_accuracy"] = base["fault_type_accuracy"]
         metrics["baseline_severity_macro_f1"] = base["severity_macro_f1"]
         metrics["baseline_features"] = base["features"]
