@@ -209,8 +209,8 @@ def angular_resample(signal, sample_rate: float, shaft_angle=None, speed_rpm=Non
         ``"filtered_cubic"``: the signal low-passed at the same edge by a Butterworth filter of
         order :data:`FILTERED_CUBIC_ORDER` run forward and backward (zero phase; -6 dB at the
         edge, where the Lanczos kernel's response is flatter), then the cubic spline: no
-        aliasing either, at about a sixth of the Lanczos cost on long records with many raw
-        samples per output point (what the training report's feature baseline uses).
+        aliasing either, at an eighth to a tenth of the Lanczos cost on 65536-sample records
+        (``benchmarks/bench_train.py``; what the training report's feature baseline uses).
         ``"cubic"``: a cubic spline through the samples (the method of earlier versions). Its error grows as (f / fs)^4 and it does not low-pass: on a gear housing
         signal at 20 kHz (mesh harmonics and resonances up to 10 kHz) the spline leaves about
         3 % of the RMS as tooth-to-tooth scatter in a TSA residual, Lanczos 0.01 %.
