@@ -160,6 +160,7 @@ def fault_type_errors(name: str, metrics: dict) -> str:
     errors = int(c.sum() - np.trace(c))
     if errors == 0:
         return f"On `{name}` no fault-type errors."
+
     def windows(k):
         return f"{k} window{'' if k == 1 else 's'}"
 
