@@ -27,7 +27,7 @@ import numpy as np
 from datagen.schema import check_dataset, read_window
 from gearsim import ParameterError, signals
 
-from .data import dataset_config, split_indices
+from .data import pair_teeth, split_indices
 
 __all__ = ["indicator_features", "feature_names", "run_baseline", "BANDS",
            "SAMPLES_PER_MESH"]
@@ -136,15 +136,6 @@ def _average_indicators(v, angle, sample_rate, pinion_teeth, gear_teeth) -> list
     return out
 
 
-def _teeth(path):
-    """(pinion, gear) teeth of a generated dataset's gear pair, or None (a recording)."""
-    cfg = dataset_config(path)
-    if cfg is None:
-        return None
-    pair = cfg.__dict__["_pair"]
-    return int(pair.pinion.teeth), int(pair.gear.teeth)
-
-
 def _features_of(path, idx, teeth):
     import h5py
 
@@ -199,7 +190,7 @@ def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=1) -> di
     from sklearn.metrics import f1_score
 
     info = check_dataset(path_train)
-    teeth = _teeth(path_train) if ANGLE_CHANNEL in info["channels"] else None
+    teeth = pair_teeth(path_train) if ANGLE_CHANNEL in info["channels"] else None
     tr = split_indices(path_train, "train") if train_idx is None else train_idx
     features = _features(path_train, tr, teeth, workers)
     with h5py.File(path_train, "r") as f:

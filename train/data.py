@@ -14,7 +14,7 @@ from omegaconf import DictConfig
 
 from datagen.schema import CLASS_NAMES, DatasetError, check_dataset, read_window
 
-__all__ = ["GearWindows", "split_indices", "channel_statistics", "dataset_config",
+__all__ = ["GearWindows", "split_indices", "channel_statistics", "dataset_config", "pair_teeth",
            "fault_size_targets", "instance_column", "TASKS", "SIZE_TARGETS"]
 
 TASKS = ("fault_type", "severity", "location")
@@ -100,6 +100,16 @@ def dataset_config(path):
     if not isinstance(parsed, DictConfig) or "pair" not in parsed:
         return None
     return config_from_yaml(str(text))
+
+
+def pair_teeth(path):
+    """(pinion, gear) teeth of a generated dataset's gear pair, or None for a file without a
+    generator config (recordings)."""
+    cfg = dataset_config(path)
+    if cfg is None:
+        return None
+    pair = cfg.__dict__["_pair"]
+    return int(pair.pinion.teeth), int(pair.gear.teeth)
 
 
 def fault_size_targets(path, indices) -> tuple[np.ndarray, np.ndarray]:

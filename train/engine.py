@@ -29,8 +29,8 @@ from datagen.schema import CLASS_NAMES, SCHEMA_VERSION, DatasetError, check_data
 from gearsim import ParameterError
 
 from . import distributed
-from .data import (SIZE_TARGETS, TASKS, GearWindows, channel_statistics, dataset_config,
-                   fault_size_targets, instance_column, split_indices)
+from .data import (SIZE_TARGETS, TASKS, GearWindows, channel_statistics,
+                   fault_size_targets, instance_column, pair_teeth, split_indices)
 from .models import TRUSTED_MODEL_TARGETS
 
 ANGLE_CHANNELS = ("pinion_angle",)
@@ -642,16 +642,15 @@ def _window_arrangements(path, idx):
     """:func:`fault_arrangement` of each window's instance ("" for healthy ones), or None
     where the dataset has no fault lists (recordings)."""
     stored = instance_column(path, idx, "faults")
-    cfg = dataset_config(path)
-    if stored is None or cfg is None:
+    teeth = pair_teeth(path)
+    if stored is None or teeth is None:
         return None
-    pair = cfg.__dict__["_pair"]
     cache = {}
     out = []
     for s in stored:
         s = s.decode() if isinstance(s, bytes) else str(s)
         if s not in cache:
-            cache[s] = fault_arrangement(json.loads(s), pair.pinion.teeth, pair.gear.teeth) or ""
+            cache[s] = fault_arrangement(json.loads(s), *teeth) or ""
         out.append(cache[s])
     return np.array(out, dtype=object)
 
@@ -838,16 +837,16 @@ def _resolve_teeth(cfg, path) -> None:
     wanted = [k for k in keys if cfg.model.get(k) is not None]
     if not wanted:
         return
-    cfg_data = dataset_config(path)
-    if cfg_data is None:  # recordings (datagen.ingest) carry no gear pair: numbers as given
+    teeth_of = pair_teeth(path)
+    if teeth_of is None:  # recordings (datagen.ingest) carry no gear pair: numbers as given
         auto = [k for k in wanted if cfg.model[k] == "auto"]
         if auto:
             raise ParameterError(f"{path} holds no generator config, so model.{auto[0]}=auto "
                                  "cannot be read from its gear pair: give the number of teeth")
         return
-    pair = cfg_data.__dict__["_pair"]
+    teeth_of = dict(zip(("pinion", "gear"), teeth_of))
     for key in wanted:
-        teeth = int(getattr(pair, keys[key]).teeth)
+        teeth = teeth_of[keys[key]]
         given = cfg.model[key]
         if given == "auto":
             OmegaConf.update(cfg, f"model.{key}", teeth)
