@@ -1,11 +1,16 @@
-"""Speed and accuracy of the batched dynamic model against scipy's solve_ivp (issue 4).
+"""Speed and accuracy of the batched dynamic model: the exponential integrator against RK4
+(``method="rk4"``) in the same run, and both against scipy's solve_ivp on the same model.
 
 Prints figures in words and, as the last line, one JSON object. One core:
-``OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python benchmarks/bench_dynamics.py``.
+``OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 taskset -c 0 python benchmarks/bench_dynamics.py``.
+The headline figure, ``sim_seconds_per_second_per_core``, is the exponential integrator's on
+the faulty rig-like batch, its set-up (the fault stiffness tables) included; its
+``speedup_vs_rk4`` is over RK4 on the same batch in the same run.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
@@ -18,61 +23,31 @@ import numpy as np  # noqa: E402
 import gearsim  # noqa: E402
 from gearsim.dynamics import simulation  # noqa: E402
 from gearsim.dynamics import _fault_table, reference_simulation, simulate_batch  # noqa: E402
+from gearsim.dynamics.reference import reference_exponential  # noqa: E402
+from gearsim.dynamics.stiffness import _fault_rows  # noqa: E402
+
+METHODS = ("exponential", "rk4")
 
 
 def rel_rms(a, b):
     return float(np.sqrt(np.mean((a - b) ** 2) / np.mean(b ** 2)))
 
 
-def main(batch=256, duration=0.5):
-    pair = gearsim.preset("seed_dynamics")
-    rng = np.random.default_rng(0)
+def batches(pair, batch, rng):
+    """The benchmark's batches: faulty (a quarter healthy), healthy, and both rig-like."""
     r_p = pair.pinion.pitch_radius
-    configs = []
+    faulty = []
     for i in range(batch):
         tooth = int(rng.integers(0, 26))
         kind = i % 4
-        faults = [] if kind == 0 else [gearsim.Crack("pinion", tooth, depth=float(rng.uniform(0.5e-3, 2e-3)))] \
-            if kind == 1 else [gearsim.Spall("pinion", tooth, center=r_p, length=2e-3, width=6e-3,
-                                             depth=0.5e-3, offset=float(rng.uniform(-4e-3, 4e-3)))] \
-            if kind == 2 else [gearsim.Crack("gear", tooth, depth=1e-3)]
-        configs.append({"faults": faults, "operating": gearsim.Operating(
+        faults = [] if kind == 0 else [gearsim.Crack("pinion", tooth, depth=float(
+            rng.uniform(0.5e-3, 2e-3)))] if kind == 1 else [gearsim.Spall(
+                "pinion", tooth, center=r_p, length=2e-3, width=6e-3, depth=0.5e-3,
+                offset=float(rng.uniform(-4e-3, 4e-3)))] if kind == 2 else [
+            gearsim.Crack("gear", tooth, depth=1e-3)]
+        faulty.append({"faults": faults, "operating": gearsim.Operating(
             speed_rpm=1000.0, load_torque=float(rng.uniform(20, 40)))})
-    simulate_batch(pair, configs[:2], duration=0.01)  # compile / load the kernel
-    # every timed run computes its fault tables: none is left from an earlier run (within a
-    # batch, configurations with the same fault on another tooth share one, as in use)
-    _fault_table.cache_clear()
-    prep_time = []  # the set-up's share, timed around gearsim.dynamics._prepare
-    prepare = simulation._prepare
-
-    def timed_prepare(*args, **kwargs):
-        t = time.perf_counter()
-        out = prepare(*args, **kwargs)
-        prep_time.append(time.perf_counter() - t)
-        return out
-
-    simulation._prepare = timed_prepare
-    t0 = time.perf_counter()
-    simulate_batch(pair, configs, duration=duration)
-    wall = time.perf_counter() - t0
-    simulation._prepare = prepare
-    rate = batch * duration / wall
-    print(f"batched kernel: {batch} configurations x {duration} s of seed_dynamics at 20 kHz "
-          f"(internal 80 kHz, RK4 on the mechanical states) in {wall:.2f} s = {rate:.1f} simulated s per wall s per core"
-          " (target >= 100)")
-
-    print(f"  of which set-up (the fault stiffness tables, grid, constants) {prep_time[0]:.2f} s "
-          f"({prep_time[0] / wall:.0%}); kernel and decimation alone: "
-          f"{batch * duration / (wall - prep_time[0]):.1f} simulated s per wall s per core")
-
-    healthy = [{"operating": c["operating"]} for c in configs]
-    t0 = time.perf_counter()
-    simulate_batch(pair, healthy, duration=duration)
-    wall_h = time.perf_counter() - t0
-    rate_h = batch * duration / wall_h
-    print(f"same batch without faults (no per-configuration stiffness tables): {rate_h:.1f} "
-          "simulated s per wall s per core")
-
+    healthy = [{"operating": c["operating"]} for c in faulty]
     # the dataset generator's rig domain: speed and load fluctuation, shaft-order errors
     par = gearsim.DynamicParameters(transmission_error_terms=(
         (1.0, 3e-6, 0.1), (26 / 31, 2e-6, 0.4), (3.0, 1e-6, 0.0), (7.0, 1e-6, 1.0),
@@ -80,71 +55,137 @@ def main(batch=256, duration=0.5):
     rig = [{**c, "parameters": par, "operating": gearsim.Operating(
         speed_rpm=1000.0, load_torque=c["operating"].load_torque,
         speed_fluctuation=((1.0, 0.003, 0.1), (0.1, 0.005, 0.3)),
-        load_fluctuation=((1.0, 0.03, 0.2),))} for c in configs]
-    _fault_table.cache_clear()
-    t0 = time.perf_counter()
-    simulate_batch(pair, rig, duration=duration)
-    rate_r = batch * duration / (time.perf_counter() - t0)
-    print(f"same batch, rig-like (speed and load fluctuation, 5 shaft-order transmission-error "
-          f"terms): {rate_r:.1f} simulated s per wall s per core")
-    # what the dataset generator asks for: the housing signal and the encoder angle only
-    _fault_table.cache_clear()
-    t0 = time.perf_counter()
-    simulate_batch(pair, rig, duration=duration, outputs=("housing_acceleration", "pinion_angle"))
-    rate_d = batch * duration / (time.perf_counter() - t0)
-    print(f"same rig-like batch, only the channels a dataset stores (housing acceleration, "
-          f"pinion angle; outputs=...): {rate_d:.1f} simulated s per wall s per core")
+        load_fluctuation=((1.0, 0.03, 0.2),))} for c in faulty]
+    return {"faulty": faulty, "healthy": healthy, "rig_like": rig}
 
-    # accuracy on one faulty configuration, the same model, at the kernel's internal rate with
-    # the default acquisition's anti-alias filter (8 kHz = 0.1 x 80 kHz); solve_ivp integrates
-    # the housing path and the filter inside its ODE, the kernel filters exactly (its own way)
-    cfg = {"faults": [gearsim.Crack("pinion", 0, depth=1.5e-3)],
+
+def timed(pair, configs, duration, method, **kw):
+    """(wall s, set-up s) of one simulate_batch, the fault tables computed anew."""
+    _fault_table.cache_clear()
+    _fault_rows.cache_clear()
+    setup = []
+    prepare = simulation._prepare
+    exp_prepare = simulation._exponential().prepare_exponential
+
+    def wrap(fn):
+        def inner(*args, **kwargs):
+            t = time.perf_counter()
+            out = fn(*args, **kwargs)
+            setup.append(time.perf_counter() - t)
+            return out
+        return inner
+
+    simulation._prepare = wrap(prepare)
+    simulation._exponential().prepare_exponential = wrap(exp_prepare)
+    try:
+        t0 = time.perf_counter()
+        simulate_batch(pair, configs, duration=duration, method=method, **kw)
+        wall = time.perf_counter() - t0
+    finally:
+        simulation._prepare = prepare
+        simulation._exponential().prepare_exponential = exp_prepare
+    return wall, setup[0]
+
+
+def accuracy(pair):
+    """Relative RMS errors against DOP853 at rtol 1e-10 on the same model (each integrator's
+    own stiffness tables), at 80 kHz with the anti-alias filter at 8 kHz; solve_ivp
+    integrates the housing path and the filter inside its ODE."""
+    housing = gearsim.HousingModel(anti_alias_cutoff=0.1)
+    cases = {
+        "healthy": {},
+        "cracked": {"faults": [gearsim.Crack("pinion", 1, depth=1.5e-3)]},
+        "spalled": {"faults": [gearsim.Spall("pinion", 1, center=0.0392, length=2e-3,
+                                             width=6e-3, depth=5e-4)]},
+        "contact_loss": {"operating": gearsim.Operating(load_torque=2.0),
+                         "parameters": gearsim.DynamicParameters(
+                             transmission_error_amplitude=20e-6)},
+    }
+    kw = dict(duration=0.006, transient=0.002, sample_rate=80_000.0)
+    out = {}
+    for name, cfg in cases.items():
+        par = cfg.get("parameters", gearsim.DynamicParameters())
+        cfg = {**cfg, "parameters": dataclasses.replace(par, housing=housing)}
+        ref = reference_exponential(pair, cfg, rtol=1e-10, **kw)
+        row = {}
+        for sub in (1, 2):
+            ours = simulate_batch(pair, [cfg], substeps=sub, oversample=1, **kw)
+            row[sub] = (rel_rms(ours["dte"][0], ref["dte"]),
+                        rel_rms(ours["housing_acceleration"][0], ref["housing_acceleration"]))
+        ref_rk4 = reference_simulation(pair, cfg, method="DOP853", rtol=1e-10, substeps=1, **kw)
+        rk4 = simulate_batch(pair, [cfg], substeps=1, oversample=1, method="rk4", **kw)
+        row["rk4"] = (rel_rms(rk4["dte"][0], ref_rk4["dte"]),
+                      rel_rms(rk4["housing_acceleration"][0], ref_rk4["housing_acceleration"]))
+        out[name] = row
+        print(f"  {name:13s} exponential DTE {row[1][0]:.2e} (half step {row[2][0]:.2e}, "
+              f"order {np.log2(row[1][0] / row[2][0]):.1f}), housing {row[1][1]:.2e}; "
+              f"RK4 DTE {row['rk4'][0]:.2e}, housing {row['rk4'][1]:.2e}")
+    return out
+
+
+def main(batch=256, duration=0.5):
+    pair = gearsim.preset("seed_dynamics")
+    b = batches(pair, batch, np.random.default_rng(0))
+    for method in METHODS:  # compile / load the kernels
+        simulate_batch(pair, b["faulty"][:4], duration=0.01, method=method)
+    rates, setups = {}, {}
+    for name, configs in b.items():
+        for method in METHODS:
+            wall, setup = timed(pair, configs, duration, method)
+            rates[(name, method)] = batch * duration / wall
+            setups[(name, method)] = setup
+        e, r = rates[(name, "exponential")], rates[(name, "rk4")]
+        print(f"{name} batch, {batch} x {duration} s of seed_dynamics at 20 kHz: exponential "
+              f"{e:.1f}, RK4 {r:.1f} simulated s per wall s per core (x {e / r:.2f}); set-up "
+              f"(stiffness tables, grid, constants) {setups[(name, 'exponential')]:.2f} s and "
+              f"{setups[(name, 'rk4')]:.2f} s")
+    # what the dataset generator asks for: the housing signal and the encoder angle only
+    for method in METHODS:
+        wall, _ = timed(pair, b["rig_like"], duration, method,
+                        outputs=("housing_acceleration", "pinion_angle"))
+        rates[("rig_like_dataset_channels", method)] = batch * duration / wall
+    e = rates[("rig_like_dataset_channels", "exponential")]
+    r = rates[("rig_like_dataset_channels", "rk4")]
+    print(f"rig-like batch, the channels a dataset stores: exponential {e:.1f}, RK4 {r:.1f} "
+          f"(x {e / r:.2f})")
+
+    # solve_ivp (RK45, rtol 1e-6) on one cracked configuration of the same model
+    cfg = {"faults": [gearsim.Crack("pinion", 1, depth=1.5e-3)],
            "parameters": gearsim.DynamicParameters(
                housing=gearsim.HousingModel(anti_alias_cutoff=0.1))}
-    kw = dict(duration=0.01, transient=0.01, sample_rate=80_000.0)
-    ours = simulate_batch(pair, [cfg], substeps=1, oversample=1, **kw)
+    kw = dict(duration=0.01, transient=0.002, sample_rate=80_000.0)
     t0 = time.perf_counter()
-    fine = reference_simulation(pair, cfg, method="DOP853", rtol=1e-10, substeps=1, **kw)
-    t_fine = time.perf_counter() - t0
-    error = rel_rms(ours["dte"][0], fine["dte"])
-    housing_ode_error = rel_rms(ours["housing_acceleration"][0], fine["housing_acceleration"])
-    t0 = time.perf_counter()
-    rk45 = reference_simulation(pair, cfg, method="RK45", rtol=1e-6, substeps=1, **kw)
-    t_rk45 = time.perf_counter() - t0
+    rk45 = reference_exponential(pair, cfg, method="RK45", rtol=1e-6, **kw)
+    ivp_rate = kw["duration"] / (time.perf_counter() - t0)
+    fine = reference_exponential(pair, cfg, method="DOP853", rtol=1e-10, **kw)
     ivp_error = rel_rms(rk45["dte"], fine["dte"])
-    # output seconds per wall second, as the kernel's rate counts them (each also integrates
-    # its discarded transient)
-    ivp_rate = kw["duration"] / t_rk45
     print(f"solve_ivp RK45 rtol 1e-6 on the same model: {ivp_rate:.4f} simulated s per wall s "
-          f"(DOP853 rtol 1e-10 reference took {t_fine:.1f} s)")
-    print(f"relative RMS DTE error vs DOP853: kernel {error:.2e} (target <= 1e-3), "
-          f"RK45 {ivp_error:.2e}; housing acceleration (exact discrete filter of the "
-          f"interpolated bearing motion vs the path inside the ODE) {housing_ode_error:.2e}")
-    # the channel the classifier learns from, at the default settings (20 kHz out, internal
-    # 80 kHz, FIR decimation) and on the dataset generator's grid, against 8 substeps
-    grid = dict(duration=0.1, transient=0.05, grid_speed_range=(788.0, 1218.0))
-    housing_error = {}
-    for rpm in (800.0, 1200.0):
-        c = {"faults": cfg["faults"], "operating": gearsim.Operating(speed_rpm=rpm)}
-        ref = simulate_batch(pair, [c], substeps=8, **grid)["housing_acceleration"][0]
-        housing_error[rpm] = rel_rms(simulate_batch(pair, [c], **grid)["housing_acceleration"][0],
-                                     ref)
-    print("relative RMS housing-acceleration error at the default step against 8 substeps: "
-          + ", ".join(f"{e:.2e} at {rpm:.0f} rpm" for rpm, e in housing_error.items())
-          + " (what is left of the stiff bearing mode after the graded steps)")
-    ratio = rate / ivp_rate
-    print(f"speed ratio kernel / solve_ivp: {ratio:.0f} (target >= 300)")
-    print(json.dumps({"sim_seconds_per_second_per_core": round(rate, 2),
-                      "healthy_sim_seconds_per_second_per_core": round(rate_h, 2),
-                      "rig_like_sim_seconds_per_second_per_core": round(rate_r, 2),
-                      "rig_like_dataset_channels_sim_seconds_per_second_per_core": round(rate_d, 2),
-                      "setup_seconds": round(prep_time[0], 3), "wall_seconds": round(wall, 3),
-                      "solve_ivp_sim_seconds_per_second": round(ivp_rate, 5),
-                      "ratio": round(ratio, 1), "error": error, "solve_ivp_error": ivp_error,
-                      "housing_error_vs_ode": housing_ode_error,
-                      "housing_error_800_rpm": housing_error[800.0],
-                      "housing_error_1200_rpm": housing_error[1200.0],
-                      "batch": batch}))
+          f"(DTE error {ivp_error:.1e} against DOP853)")
+    print("accuracy against DOP853 at rtol 1e-10 (relative RMS, 6 ms at 80 kHz):")
+    acc = accuracy(pair)
+
+    headline = rates[("rig_like", "exponential")]
+    speedup = headline / rates[("rig_like", "rk4")]
+    print(f"faulty rig-like batch, set-up included: {headline:.1f} simulated s per wall s per "
+          f"core (target >= 150), x {speedup:.2f} over RK4 in this run (target >= 5), "
+          f"x {headline / ivp_rate:.0f} over solve_ivp")
+    print(json.dumps({
+        "sim_seconds_per_second_per_core": round(headline, 2),
+        "speedup_vs_rk4": round(speedup, 3),
+        "rk4_sim_seconds_per_second_per_core": round(rates[("rig_like", "rk4")], 2),
+        **{f"{name}_{method}_sim_seconds_per_second_per_core": round(v, 2)
+           for (name, method), v in rates.items()},
+        **{f"setup_seconds_{name}_{method}": round(v, 3) for (name, method), v in setups.items()},
+        "solve_ivp_sim_seconds_per_second": round(ivp_rate, 5),
+        "ratio": round(headline / ivp_rate, 1), "solve_ivp_error": ivp_error,
+        "error": max(acc[c][1][0] for c in acc),
+        "housing_error": max(acc[c][1][1] for c in acc),
+        **{f"error_{c}": acc[c][1][0] for c in acc},
+        **{f"error_{c}_half_step": acc[c][2][0] for c in acc},
+        **{f"housing_error_{c}": acc[c][1][1] for c in acc},
+        **{f"rk4_error_{c}": acc[c]["rk4"][0] for c in acc},
+        **{f"rk4_housing_error_{c}": acc[c]["rk4"][1] for c in acc},
+        "batch": batch, "duration": duration}))
 
 
 if __name__ == "__main__":
