@@ -70,12 +70,18 @@ from pathlib import Path
 import numpy as np
 from scipy.special import ndtr
 
-from gearsim import Crack, ParameterError, Spall, mesh_stiffness, simulate_batch
+from gearsim import Crack, ParameterError, simulate_batch
+from gearsim._io import atomic_write
+from gearsim._validation import check_output_file
 from gearsim.overrides import exit_on_parameter_error
 
 from .config import validate
-from .generate import _acquire, prepare_config
-from .sampling import grid_speed_range, sample_instance, speed_bands
+from .acquisition import acquire, bin_variance
+from .generate import prepare_config
+from .refit import (_by_loss, _contact_angles, _refit_bounds, nearest_at_severity,  # noqa: F401
+                    nearest_single_type)
+from .records import integrator_options
+from .sampling import batch_key, sample_instance, speed_bands
 
 __all__ = ["detection_indices", "summarise", "nearest_single_type", "ORACLE_99"]
 
@@ -85,261 +91,42 @@ ORACLE_99 = 4.6527
 FAULT_TYPES = ("healthy", "crack", "spall", "crack_spall")
 
 
-def _noise_variance(x, inst, adc_bits, rng) -> float:
-    """Measurement noise variance (m^2/s^4) of one record: additive noise plus quantisation."""
-    var = 0.0
+def _noise_parts(x, inst, adc_bits, rng, sample_rate):
+    """The measurement noise of one record: the broadband noise's variance (m^2/s^4) at the
+    instance's SNR and the ADC's quantisation noise variance ``step^2 / 12``."""
+    broad = 0.0
     if inst["snr_db"] is not None:
-        var += float(np.mean(x ** 2)) / 10 ** (inst["snr_db"] / 10)
+        broad = float(np.mean(x ** 2)) / 10 ** (inst["snr_db"] / 10)
+    quantisation = 0.0
     if adc_bits is not None:
-        noisy = _acquire(x, inst, rng)
+        noisy = acquire(x, inst["snr_db"], inst.get("noise"), sample_rate, rng)[0]
         full = inst["adc_headroom"] * float(np.max(np.abs(noisy)))
-        var += (2 * full / 2 ** int(adc_bits)) ** 2 / 12
-    return var
+        quantisation = (2 * full / 2 ** int(adc_bits)) ** 2 / 12
+    return broad, quantisation
+
+
+def _noise_variance(x, inst, adc_bits, rng, sample_rate: float = 20_000.0) -> float:
+    """Measurement noise variance (m^2/s^4) of one record: additive noise plus quantisation
+    (white noise; a coloured noise or a hum: its broadband variance, :func:`_noise_parts`)."""
+    return sum(_noise_parts(x, inst, adc_bits, rng, sample_rate))
 
 
 def _index(window, twin, var):
     """Matched-filter index d' of ``window`` against ``twin`` under white noise of variance
-    ``var`` (inf where there is no noise), and the difference's energy."""
-    energy = float(np.sum((window - twin) ** 2))
-    return (math.sqrt(energy / var) if var > 0 else math.inf), energy
-
-
-def _contact_angles(pair, faults, points_per_mesh):
-    """Pinion angles (rad) of the mesh cycles, within one repeat period of the faults, in
-    which a faulty tooth is in contact: ``points_per_mesh`` per cycle.
-
-    Pair k of cycle c meshes pinion tooth (c - k) mod z_p and gear tooth (c - k) mod z_g
-    (``gearsim.mesh_positions``)."""
-    from gearsim.mesh import fault_period_cycles
-    period = fault_period_cycles(pair, {f.member for f in faults})
-    c = np.arange(period)
-    hit = np.zeros(period, dtype=bool)
-    for f in faults:
-        z = getattr(pair, f.member).teeth
-        for k in range(pair.max_pairs):
-            hit |= np.mod(c - k, z) == f.tooth % z
-    local = np.arange(points_per_mesh) / points_per_mesh * pair.mesh_angle
-    return (c[hit][:, None] * pair.mesh_angle + local[None]).ravel()
-
-
-def _refit_bounds(scenario, fault, gear, active_radius, level=None):
-    """Names and (low, high) ranges of the refitted parameters of one fault: the scenario's
-    ranges over every severity (the spall centre anywhere on the active flank), or with
-    ``level`` (1, 2, 3) the size ranges of that severity alone (a crack's depth; a spall's
-    length, width and depth), its crack angle and spall centre still free."""
-    def span(levels):
-        v = np.asarray(levels, dtype=float)
-        if level is not None:
-            v = v[int(level) - 1]
-        return float(v.min()), float(v.max())
-    if isinstance(fault, Crack):
-        angle = np.asarray(scenario.crack_angle_deg, dtype=float)
-        return {"depth": span(scenario.crack_depth),
-                "angle": (math.radians(float(angle.min())), math.radians(float(angle.max())))}
-    lo, hi = span(scenario.spall_width_fraction)
-    return {"center": (float(active_radius), float(gear.addendum_radius)),
-            "length": span(scenario.spall_length),
-            "width": (lo * gear.face_width, hi * gear.face_width),
-            "depth": span(scenario.spall_depth)}
-
-
-def nearest_single_type(pair, target, start, scenario, body: str = "improved",
-                        points_per_mesh: int = 40, max_evaluations: int = 300):
-    """The faults ``start`` (all cracks or all spalls) with their sizes refitted so that the
-    mesh stiffness comes nearest that of the fault set ``target``.
-
-    Parameters
-    ----------
-    pair : GearPair
-    target : sequence of faults
-        The set to approach, e.g. a crack + spall.
-    start : sequence of Crack, or of Spall
-        The faults refitted, on their own teeth, from their own values: a crack's depth (m) and
-        angle (rad); a spall's centre radius, length, width and depth (m). The rest (the
-        crack front, the spall's offset and shape) is kept.
-    scenario : mapping
-        The dataset scenario (``conf/scenario``): the ranges of the parameters, over every
-        severity (a spall's centre anywhere on the active flank, the whole spall on the tooth).
-    body : str
-        Gear-body model of the stiffness.
-    points_per_mesh : int
-        Angles per mesh cycle of the least-squares fit, over the cycles in which a tooth of
-        ``target`` or ``start`` is in contact.
-    max_evaluations : int
-        Mesh-stiffness evaluations of the Nelder-Mead search (in the parameters scaled to
-        their ranges, started from ``start`` with steps of a tenth of each range).
-
-    Returns
-    -------
-    (tuple of faults, float)
-        The refitted faults, and the relative RMS residual
-        ``||k_fit - k_target|| / ||k_target - k_healthy||`` over the fitted angles
-        (dimensionless): the share of the target's stiffness signature that faults of this
-        type on these teeth cannot produce.
-    """
-    start = tuple(start)
-    if not start or len({type(f) for f in start}) != 1 or not isinstance(start[0],
-                                                                        (Crack, Spall)):
-        raise ParameterError("start must be one or more faults, all cracks or all spalls")
-    ranges = [_refit_bounds(scenario, f, getattr(pair, f.member),
-                            pair.start_of_active_profile(f.member)) for f in start]
-    return _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations)
-
-
-def nearest_at_severity(pair, faults, level: int, scenario, body: str = "improved",
-                        points_per_mesh: int = 40, max_evaluations: int = 300):
-    """The fault set ``faults`` with every fault's size refitted within the ranges of severity
-    ``level``, so that the mesh stiffness comes nearest that of ``faults`` as drawn.
-
-    The faults keep their types, teeth, crack fronts, spall offsets and shapes; a crack's depth
-    (within ``scenario.crack_depth[level - 1]``) and angle (the whole ``crack_angle_deg``), a
-    spall's length, width and depth (within the level's ranges) and centre radius (anywhere on
-    the active flank) are refitted, as in :func:`nearest_single_type`; a size whose range at
-    this level is one value takes that value.
-
-    Parameters
-    ----------
-    pair : GearPair
-    faults : sequence of Crack and Spall
-        The fault set as drawn, e.g. one instance's faults at its own severity.
-    level : {1, 2, 3}
-        The severity whose size ranges the refit keeps to.
-    scenario : mapping
-        The dataset scenario (``conf/scenario``).
-    body, points_per_mesh, max_evaluations
-        As in :func:`nearest_single_type`.
-
-    Returns
-    -------
-    (tuple of faults, float)
-        The refitted faults and the relative RMS residual ``||k_fit - k|| / ||k - k_healthy||``
-        over the fitted angles (dimensionless): 0 where a fault of that severity gives the same
-        stiffness (a size on the boundary of the two levels, or a depth traded against a crack
-        angle). A spall widened past its place across the face has its offset clipped to
-        keep it on the face; where no fault of that severity fits on the tooth at all (a
-        spall too long for the flank), ``faults`` as given and ``inf``.
-    """
-    faults = tuple(faults)
-    if not faults or not all(isinstance(f, (Crack, Spall)) for f in faults):
-        raise ParameterError("faults must be one or more Crack or Spall objects")
-    n_levels = len(scenario.crack_depth)
-    if isinstance(level, bool) or int(level) != level or not 1 <= int(level) <= n_levels:
-        raise ParameterError(f"level must be a severity of the scenario, 1 to {n_levels}, got "
-                             f"{level!r}")
-    ranges = [_refit_bounds(scenario, f, getattr(pair, f.member),
-                            pair.start_of_active_profile(f.member), level=int(level))
-              for f in faults]
-    return _refit(pair, faults, faults, ranges, body, points_per_mesh, max_evaluations,
-                  set_fixed=True)
-
-
-def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations,
-           set_fixed=False):
-    """Nelder-Mead over the parameters of ``start`` named in ``ranges`` (one mapping of name
-    to (low, high) per fault), scaled to [0, 1], towards the mesh stiffness of ``target``;
-    started from ``start``'s own values clipped into the ranges, a spall's centre moved where
-    needed to put the spall on the tooth. A parameter whose range is one value is not
-    refitted: it keeps ``start``'s value, or with ``set_fixed`` takes the range's. Returns the
-    refitted faults and the relative RMS residual of :func:`nearest_single_type`; ``start`` as
-    given and ``inf`` where no faults of these ranges fit on their teeth."""
-    import dataclasses
-    import warnings
-
-    from scipy.optimize import minimize
-
-    from gearsim.faulty_tooth import validate_fault
-
-    given = tuple(start)
-    angles = _contact_angles(pair, tuple(target) + given, points_per_mesh)
-    k_target = mesh_stiffness(pair, target, body=body, angles=angles).stiffness
-    k_healthy = mesh_stiffness(pair, (), body=body, angles=angles).stiffness
-    scale = float(np.sum((k_target - k_healthy) ** 2))
-    if scale == 0.0:
-        raise ParameterError("target has no stiffness signature on the fitted angles")
-    names = [(i, name) for i, r in enumerate(ranges) for name in r if r[name][1] > r[name][0]]
-    start = given
-    if set_fixed:
-        fixed = [{name: r[name][0] for name in r if r[name][1] <= r[name][0]} for r in ranges]
-        start = tuple(dataclasses.replace(f, **c) if c else f for f, c in zip(start, fixed))
-    lo = np.array([ranges[i][n][0] for i, n in names])
-    hi = np.array([ranges[i][n][1] for i, n in names])
-
-    def faults_at(u):
-        values = lo + np.clip(u, 0.0, 1.0) * (hi - lo)
-        changes = [{} for _ in start]
-        for (i, name), v in zip(names, values):
-            changes[i][name] = float(v)
-        for f, c in zip(start, changes):
-            if isinstance(f, Spall) and "width" in c:  # a wider spall kept on the face: its
-                free = 0.5 * (getattr(pair, f.member).face_width - c["width"])  # offset
-                c["offset"] = float(np.clip(f.offset, -free, free))  # clipped to the edge
-        return tuple(dataclasses.replace(f, **c) for f, c in zip(start, changes))
-
-    def fits(fault) -> bool:  # on its tooth (a spall not past the tip or the root)
-        gear = getattr(pair, fault.member)
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                validate_fault(gear, fault, fault.member,
-                               (pair.start_of_active_profile(fault.member),
-                                gear.addendum_radius))
-            return True
-        except ParameterError:
-            return False
-
-    def objective(u):
-        outside = float(np.sum(np.clip(u - 1.0, 0, None) ** 2 + np.clip(-u, 0, None) ** 2))
-        try:
-            faults = faults_at(u)
-            if not all(fits(f) for f in faults):
-                raise ParameterError("off the tooth")
-            k = mesh_stiffness(pair, faults, body=body, angles=angles).stiffness
-        except ParameterError:  # worse than any fault on the tooth
-            return _OFF_TOOTH + outside
-        return float(np.sum((k - k_target) ** 2)) / scale + outside
-
-    if not names:
-        if not all(fits(f) for f in start):
-            return given, math.inf
-        k = mesh_stiffness(pair, start, body=body, angles=angles).stiffness
-        return start, math.sqrt(float(np.sum((k - k_target) ** 2)) / scale)
-    u0 = np.clip(np.array([(getattr(start[i], n) - lo_) / (hi_ - lo_)
-                           for (i, n), lo_, hi_ in zip(names, lo, hi)]), 0.0, 1.0)
-    # a start off the tooth (a longer spall near the tip): its centre moved, nearest first,
-    # to the first place where the spall fits
-    def fits_at(u, i):
-        try:
-            return fits(faults_at(u)[i])
-        except ParameterError:
-            return False
-
-    for j, (i, name) in enumerate(names):
-        if name != "center" or fits_at(u0, i):
-            continue
-        for c in sorted(np.linspace(0.0, 1.0, 41), key=lambda c: abs(c - u0[j])):
-            trial = u0.copy()
-            trial[j] = c
-            if fits_at(trial, i):
-                u0 = trial
-                break
-    fun0 = objective(u0)
-    if fun0 >= _OFF_TOOTH:  # nowhere on the tooth
-        return given, math.inf
-    steps = np.where(u0 > 0.5, -0.1, 0.1)
-    simplex = np.vstack([u0] + [u0 + np.eye(u0.size)[j] * steps[j] for j in range(u0.size)])
-    best = minimize(objective, u0, method="Nelder-Mead",
-                    options={"initial_simplex": simplex, "maxfev": int(max_evaluations),
-                             "xatol": 1e-4, "fatol": 1e-8})
-    u = np.clip(best.x, 0.0, 1.0)
-    fun = objective(u)
-    if fun > fun0:  # never worse than the start (nor off the tooth)
-        u, fun = u0, fun0
-    return faults_at(u), math.sqrt(fun)
-
-
-#: the objective of faults off their tooth: far above any residual of faults on it (a
-#: relative squared residual, of order 1 and up to tens for a refit into another severity)
-_OFF_TOOTH = 1e6
+    ``var`` (inf where there is no noise), or under a stationary noise of variance ``var``
+    per DFT bin (an array, ``datagen.acquisition.bin_variance``: the whitened matched filter,
+    d'^2 = sum_k |S_k|^2 / (n v_k)); and the difference's energy."""
+    diff = window - twin
+    energy = float(np.sum(diff ** 2))
+    if np.ndim(var) == 0:
+        return (math.sqrt(energy / var) if var > 0 else math.inf), energy
+    n = diff.size
+    spec = np.abs(np.fft.rfft(diff)) ** 2 / var
+    weight = np.full(spec.size, 2.0)
+    weight[0] = 1.0
+    if n % 2 == 0:
+        weight[-1] = 1.0
+    return math.sqrt(float(np.sum(weight * spec)) / n), energy
 
 
 def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False,
@@ -387,7 +174,7 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
     edges = speed_bands(cfg)
     groups = {}
     for k, (_, it) in enumerate(insts):
-        groups.setdefault(grid_speed_range(edges, it["operating"]), []).append(k)
+        groups.setdefault(batch_key(cfg, edges, it, it["operating"]), []).append(k)
     record = int(round(cfg.record_duration * cfg.sample_rate))
     S = int(cfg.window_samples)
     twin_keys = ("d_prime_vs_spall", "d_prime_vs_crack")
@@ -403,7 +190,7 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
         out["other_severity_residual"], out["other_severity"] = [], []
     n_levels = len(cfg.scenario.crack_depth)
     composite = FAULT_TYPES.index("crack_spall")
-    for band, members in groups.items():
+    for (band, body, *_), members in groups.items():
         cases, rows = [], []  # rows: per member, the row in cases of its faulty instance,
         # healthy twin, then spall and crack twin, nearest spall and crack, other severity
         # (None where it has no such alternative)
@@ -412,14 +199,16 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
         for k in members:
             it = insts[k][1]
             base = {"operating": it["operating"], "parameters": it["parameters"],
-                    "initial_angle": it["initial_angle"]}
+                    "initial_angle": it["initial_angle"],
+                    **({"tooth_separation": it["tooth_separation"]}
+                       if "tooth_separation" in it else {})}
             twins = [it["faults"], ()]
             if it["labels"]["fault_type"] == composite:
                 twins += [tuple(f for f in it["faults"] if not isinstance(f, Crack)),
                           tuple(f for f in it["faults"] if isinstance(f, Crack))]
                 if nearest:
                     fits = [nearest_single_type(pair, it["faults"], twin, cfg.scenario,
-                                                body=cfg.body) for twin in twins[2:4]]
+                                                body=body) for twin in twins[2:4]]
                     # a refit that found nothing on the tooth: no alternative (NaN)
                     twins += [f if math.isfinite(r) else None for f, r in fits]
                     residuals[k] = [r if math.isfinite(r) else math.nan for _, r in fits]
@@ -428,7 +217,7 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
                     twins.append(None)
                 level = it["labels"]["severity"]
                 fits = [(nearest_at_severity(pair, it["faults"], lv, cfg.scenario,
-                                             body=cfg.body), lv)
+                                             body=body, own_level=level), lv)
                         for lv in (level - 1, level + 1) if 1 <= lv <= n_levels]
                 fits = [fit for fit in fits if math.isfinite(fit[0][1])]
                 if fits:
@@ -443,15 +232,21 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
                          for r, f in enumerate(twins)])
             cases += [{**base, "faults": f} for f in twins if f is not None]
         res = simulate_batch(pair, cases, duration=record / cfg.sample_rate,
+                             **integrator_options(cfg, pair, body, band),
                              sample_rate=cfg.sample_rate, transient=cfg.transient,
-                             body=cfg.body, grid_speed_range=band,
+                             body=body, grid_speed_range=band,
                              outputs=["housing_acceleration"])
         x = res["housing_acceleration"]
         for j, k in enumerate(members):
             index, it = insts[k]
             faulty, healthy = x[rows[j][0]], x[rows[j][1]]
-            var = _noise_variance(faulty, it, cfg.domain.adc_bits,
-                                  np.random.default_rng(it["noise_seed"]))
+            broad, quant = _noise_parts(faulty, it, cfg.domain.adc_bits,
+                                        np.random.default_rng(it["noise_seed"]),
+                                        cfg.sample_rate)
+            var = broad + quant
+            if it.get("noise") is not None and var > 0:  # coloured: the variance per bin
+                var = bin_variance(S, math.sqrt(broad), it["noise"], cfg.sample_rate,
+                                   extra=quant)
             for start in it["window_starts"]:
                 window = slice(start, start + S)
                 d, energy = _index(faulty[window], healthy[window], var)
@@ -469,7 +264,7 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
                     out["other_severity_residual"].append(res)
                     out["other_severity"].append(lv)
                 out["signature_rms"].append(math.sqrt(energy / S))
-                out["noise_rms"].append(math.sqrt(var))
+                out["noise_rms"].append(math.sqrt(float(np.mean(var))))
                 for key in ("fault_type", "severity", "location"):
                     out[key].append(it["labels"][key])
                 out["instance_id"].append(index)
@@ -594,8 +389,11 @@ def plot(d: dict, path) -> None:
     ax.set_ylabel("faulty windows")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        with atomic_write(path, what="--plot") as fh:
+            fig.savefig(fh, dpi=120, format=Path(path).suffix.lstrip(".").lower() or "png")
+    finally:
+        plt.close(fig)
 
 
 def _compose(overrides):
@@ -627,8 +425,22 @@ def main(argv=None) -> int:
                    "crack of every crack + spall (a stiffness fit each, about 2 s)")
     p.add_argument("--severity", action="store_true", help="also against the nearest fault of "
                    "another severity of every faulty instance (two stiffness fits each)")
+    p.add_argument("--reference", action="store_true", help="also the contrast of the faults "
+                   "against the healthy variation in the synchronous averages, with and "
+                   "without a reference record (datagen.contrast)")
     a = p.parse_args(argv)
+    if a.plot:  # checked before minutes of computation: a typo costs nothing
+        from .inspect import check_figure_path
+        check_figure_path(a.plot)
+    if a.json:
+        check_output_file("--json", a.json)
     cfg = _compose(a.overrides)
+    if a.reference:
+        from . import contrast
+        c = contrast.contrasts(cfg)
+        print(f"domain {cfg.domain.name}, {cfg.n_instances} instances, records of "
+              f"{cfg.record_duration:g} s: synchronous averages, noise-free (datagen.contrast)")
+        print(contrast.table(c))
     d = detection_indices(cfg, nearest=a.nearest, severity=a.severity)
     rows = summarise(d)
     print(f"domain {cfg.domain.name}, {cfg.n_instances} instances, windows of "
@@ -643,8 +455,9 @@ def main(argv=None) -> int:
             if isinstance(v, list):
                 return [finite(x) for x in v]
             return None if isinstance(v, float) and not math.isfinite(v) else v
-        Path(a.json).write_text(json.dumps({"overrides": a.overrides, "rows": finite(rows)},
-                                           indent=1, allow_nan=False))
+        with atomic_write(a.json, "w", what="--json") as fh:
+            fh.write(json.dumps({"overrides": a.overrides, "rows": finite(rows)}, indent=1,
+                                allow_nan=False))
     return 0
 
 

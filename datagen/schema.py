@@ -28,12 +28,18 @@ from gearsim import ParameterError
 
 from .config import CHANNEL_UNITS, FAULT_TYPES, LOCATIONS, SPLITS
 
-__all__ = ["SCHEMA_VERSION", "FORMAT_NAME", "DatasetError", "check_dataset", "open_dataset",
+__all__ = ["SCHEMA_VERSION", "READABLE_VERSIONS", "WINDOW_DATASETS", "FORMAT_NAME", "DatasetError", "check_dataset", "open_dataset",
            "read_window", "create_dataset", "attributes_digest", "write_attributes_digest",
-           "LIBVER", "LABELS", "CLASS_NAMES"]
+           "LIBVER", "LABELS", "CLASS_NAMES", "dataset_format", "describe_format", "stored_config",
+           "MAX_CONFIG_BYTES"]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+READABLE_VERSIONS = (1, 2)
+"""Schema versions this reader reads: version 1 (no reference records; severity levels of
+size ranges, ``scenario=sizes``) reads as version 2 without references (docs/dataset.md)."""
 FORMAT_NAME = "gearsim-dataset"
+WINDOW_DATASETS = ("signals", "twin/signals", "reference/signals")
+"""The datasets of windows (checked by their first and last chunk, not read whole)."""
 LABELS = ("fault_type", "severity", "location", "instance_id", "split")
 CLASS_NAMES = {"fault_type": FAULT_TYPES, "severity": ("0", "1", "2", "3"),
                "location": LOCATIONS, "split": SPLITS}
@@ -46,6 +52,38 @@ LIBVER = ("v110", "v110")
 
 class DatasetError(ParameterError):
     """A file is not a valid gearsim dataset (foreign, corrupt, truncated or of another version)."""
+
+
+#: the largest stored ``config`` text read (bytes; a generator's config is about 3 kB)
+MAX_CONFIG_BYTES = 1 << 18
+
+
+def describe_format(fmt) -> str:
+    """What :func:`dataset_format` found, in words (for a refusal)."""
+    from gearsim._validation import excerpt
+    if fmt is None:
+        return "not an HDF5 file"
+    if fmt == "":
+        return "an HDF5 file without a /format attribute"
+    return f"an HDF5 file of format {excerpt(fmt, 40)}"
+
+
+def dataset_format(path):
+    """The ``/format`` attribute of the HDF5 file at ``path`` as text, ``""`` for an HDF5
+    file without one, None for a file that is not HDF5 (or cannot be read): how the project
+    tells its own datasets (:data:`FORMAT_NAME`) from files it must not replace."""
+    import h5py
+
+    try:
+        if not h5py.is_hdf5(path):
+            return None
+        with h5py.File(path, "r") as f:
+            fmt = f.attrs.get("format", "")
+    except (OSError, RuntimeError, ValueError, TypeError):
+        return None
+    if isinstance(fmt, bytes):
+        fmt = fmt.decode(errors="replace")
+    return fmt if isinstance(fmt, str) else repr(fmt)
 
 
 def create_dataset(group, name, data=None, **kwargs):
@@ -162,7 +200,7 @@ def _read_everything_but_signals(f, path, h5py):
 
     def visit(name, obj):
         read_attributes(name, obj)
-        if isinstance(obj, h5py.Dataset) and name != "signals":
+        if isinstance(obj, h5py.Dataset) and name not in WINDOW_DATASETS:
             try:
                 obj[()]
             except (OSError, RuntimeError, ValueError) as exc:
@@ -192,8 +230,18 @@ def _check_instances_agree(f, path, n: int) -> None:
     one split and one fault type, severity and location (datagen draws them per instance)."""
     ids = f["labels/instance_id"][()]
     known = f["instances/instance_id"][()]
+    unique, counts = np.unique(known, return_counts=True)
+    if unique.size != known.size:
+        twice = unique[counts > 1]
+        raise DatasetError(f"{path}: /instances/instance_id names {twice.size} instance(s) "
+                           f"more than once (e.g. {int(twice[0])}, {int(counts.max())} "
+                           "times): shards that overlap")
     if not n:
         return
+    without = ~np.isin(known, ids)
+    if without.any():
+        raise DatasetError(f"{path}: {int(without.sum())} instance(s) of /instances have no "
+                           f"window (e.g. {int(known[without][0])})")
     missing = ~np.isin(ids, known)
     if missing.any():
         raise DatasetError(f"{path}: /labels/instance_id holds {int(missing.sum())} window(s) "
@@ -213,6 +261,58 @@ def _check_instances_agree(f, path, n: int) -> None:
                                "their labels and split")
 
 
+def _check_stored_config(f, path) -> None:
+    """The ``config`` attribute, where there is one, is text within the bounds of
+    :func:`gearsim._yaml.check_yaml` when it reads as YAML (the generator's config; an
+    ingested file's is a sentence): a reader parses it, and a document of nested aliases
+    would take memory without bound there."""
+    from gearsim._yaml import check_yaml
+
+    text = f.attrs.get("config")
+    if text is None:
+        return
+    if isinstance(text, bytes):
+        text = text.decode("utf-8", errors="replace")
+    if not isinstance(text, str):
+        raise DatasetError(f"{path}: /config must be text, got {type(text).__name__}")
+    if len(text) > MAX_CONFIG_BYTES:
+        raise DatasetError(f"{path}: /config is {len(text)} characters, more than the "
+                           f"{MAX_CONFIG_BYTES} a stored config may hold")
+    try:  # text that is not YAML is no generator config (readers take it as none)
+        check_yaml(text, what=f"{path}: /config", max_bytes=MAX_CONFIG_BYTES, invalid_ok=True)
+    except ParameterError as exc:
+        raise DatasetError(str(exc)) from None
+
+
+def stored_config(path):
+    """The generator's config stored in the dataset at ``path``, as an OmegaConf
+    ``DictConfig``, or None for a file without one (an ingested recording's ``config`` says
+    where it came from); :class:`DatasetError` for a stored text beyond the bounds of
+    :func:`gearsim._yaml.check_yaml` (it is checked before OmegaConf reads it)."""
+    import h5py
+    from omegaconf import DictConfig, OmegaConf
+
+    try:
+        with h5py.File(path, "r") as f:
+            text = f.attrs.get("config")
+            if text is None:
+                return None
+            _check_stored_config(f, path)
+    except DatasetError:
+        raise
+    except (OSError, RuntimeError, ValueError, TypeError) as exc:
+        raise DatasetError(f"{path}: not a readable HDF5 file ({exc})") from None
+    if isinstance(text, bytes):
+        text = text.decode("utf-8", errors="replace")
+    try:
+        parsed = OmegaConf.create(str(text))
+    except Exception:  # noqa: BLE001 - text that is not YAML is no generator config
+        return None
+    if not isinstance(parsed, DictConfig) or "pair" not in parsed:
+        return None
+    return parsed
+
+
 def _check_open(f, path, h5py) -> dict:
     """The checks of :func:`check_dataset` on the open file."""
     _check_digest(f, path, h5py)  # first: a damaged /format is damage, not a foreign file
@@ -224,9 +324,9 @@ def _check_open(f, path, h5py) -> dict:
         version = int(f.attrs.get("schema_version", -1))
     except (TypeError, ValueError):
         version = f.attrs.get("schema_version")
-    if version != SCHEMA_VERSION:
+    if version not in READABLE_VERSIONS:
         raise DatasetError(f"{path}: /schema_version is {version}, this reader reads "
-                           f"{SCHEMA_VERSION}")
+                           f"{', '.join(map(str, READABLE_VERSIONS))}")
     if "signals" not in f:
         raise DatasetError(f"{path}: missing dataset /signals")
     sig = f["signals"]
@@ -291,9 +391,65 @@ def _check_open(f, path, h5py) -> dict:
                            f"{f.attrs.get('sample_rate')!r}") from None
     if not (np.isfinite(rate) and rate > 0):
         raise DatasetError(f"{path}: /sample_rate must be > 0 Hz, got {rate!r}")
+    reference = _check_references(f, path, h5py, version, sig, n_instances)
     digest = f.attrs.get("config_hash")  # generated files: what the data was drawn from
+    if digest is not None:  # a generated file holds its instances 0 .. n-1, once each
+        known = f["instances/instance_id"][()]
+        if not np.array_equal(np.sort(known), np.arange(known.size)):
+            gap = np.setdiff1d(np.arange(known.size), known)
+            raise DatasetError(f"{path}: /instances/instance_id should be the instances 0 to "
+                               f"{known.size - 1} of the generator; "
+                               + (f"{gap.size} are missing (e.g. {int(gap[0])})" if gap.size
+                                  else "it holds others"))
+    _check_stored_config(f, path)
     return {"windows": n, "channels": names, "samples": sig.shape[2],
             "sample_rate": rate,
-            "instances": int(n_instances),
+            "instances": int(n_instances), "schema_version": version, "reference": reference,
             "config_hash": None if digest is None else
             (digest.decode() if isinstance(digest, bytes) else str(digest))}
+
+
+def _check_windows(f, path, name, shape):
+    """``/name``: float32 windows of ``shape``, its first and last chunk readable and every
+    chunk written."""
+    import h5py
+    if name not in f or not isinstance(f[name], h5py.Dataset):
+        raise DatasetError(f"{path}: missing dataset /{name}")
+    d = f[name]
+    if d.dtype != np.float32 or d.shape != shape:
+        raise DatasetError(f"{path}: /{name} must be float32 of shape {shape}, got {d.dtype} "
+                           f"{d.shape}")
+    if shape[0]:
+        read_window(d, 0, path)
+        read_window(d, shape[0] - 1, path)
+        if d.chunks is not None:
+            per = [math.ceil(a / c) for a, c in zip(d.shape, d.chunks)]
+            if d.id.get_num_chunks() < math.prod(per):
+                raise DatasetError(f"{path}: /{name} has windows that were never written")
+
+
+def _check_references(f, path, h5py, version, sig, n_instances) -> bool:
+    """The reference records of a version-2 file that says it has them (``/reference`` attr):
+    ``/twin/signals`` of /signals' shape, ``/reference/signals`` one window per instance and
+    ``/reference/instance_id`` the instances of ``/instances``. Returns whether it has them."""
+    if version < 2:
+        return False
+    if "reference" not in f.attrs:
+        raise DatasetError(f"{path}: a schema-2 file needs the attribute /reference "
+                           "(whether it holds reference records)")
+    if not bool(f.attrs["reference"]):
+        return False
+    _check_windows(f, path, "twin/signals", sig.shape)
+    _check_windows(f, path, "reference/signals", (n_instances, *sig.shape[1:]))
+    if "reference/instance_id" not in f:
+        raise DatasetError(f"{path}: missing dataset /reference/instance_id")
+    ids = f["reference/instance_id"][()]
+    if not np.array_equal(ids, f["instances/instance_id"][()]):
+        raise DatasetError(f"{path}: /reference/instance_id does not list the instances of "
+                           "/instances/instance_id in their order")
+    for key, table in f["reference"].items():
+        if key != "signals" and (not isinstance(table, h5py.Dataset)
+                                 or table.shape[:1] != (n_instances,)):
+            raise DatasetError(f"{path}: /reference/{key} must hold one row per instance "
+                               f"({n_instances})")
+    return True

@@ -39,7 +39,8 @@ from .._validation import ParameterError, check_integer, check_nonnegative, chec
 from ..geometry import GearPair
 from . import _exp_kernel as K
 from .linear import _bearings, equivalent_mass
-from .prepare import _P, _batch_arrays, _configurations, _speed_range, spall_torque
+from .prepare import (_P, _batch_arrays, _configurations, _speed_range, _without_bearings,
+                      spall_torque)
 from .propagator import (TABLE_RANGE, dense_layout, linear_model, propagator_tables,
                          table_layout)
 from .stiffness import CELLS_PER_MESH, concatenate_rows, fault_rows, healthy_rows
@@ -182,13 +183,16 @@ def _samples_per_step(pair, op, par, k_max, k_mean, H):
 
 def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, transient,
                         substeps, body, anti_alias_rate=None, grid_speed_range=None):
-    """Validated inputs, stiffness rows, propagator tables and kernel arguments of a batch."""
+    """Validated inputs, stiffness rows, propagator tables and kernel arguments of a batch.
+    The stiffness rows are those of the pair without its bearings (the stiffness does not
+    depend on them: pairs that differ in their bearings alone share them)."""
     duration = check_positive("duration", duration)
     sample_rate = check_positive("sample_rate", sample_rate)
     transient = check_nonnegative("transient", transient)
     ops, pars, faults_list, phis, extra = _configurations(pair, configurations,
                                                           ("tooth_separation",))
-    _bearings(pair)
+    for par in pars:
+        _bearings(pair, par)
     n_h = len(pars[0].housing.frequencies)
     rate = anti_alias_rate or sample_rate
     _speed_range(pair, ops, rate, grid_speed_range)  # its checks; the step needs no range
@@ -196,23 +200,25 @@ def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, t
     B = len(ops)
     seps = [_check_separation(pair, e["tooth_separation"], f"configurations[{i}]")
             for i, e in enumerate(extra)]
-    k_max, k_mean = _healthy_stiffness_summary(pair, body)
+    stiff = _without_bearings(pair)
+    k_max, k_mean = _healthy_stiffness_summary(stiff, body)
     arr = _batch_arrays(pair, ops, pars, sample_rate, anti_alias_rate, duration, transient,
                         k_mean, n_h)
     h = 1.0 / (sample_rate * substeps)
     theta_m = pair.mesh_angle
 
-    # propagator tables: one per distinct (shaft dampers, mesh damping)
+    # propagator tables: one per distinct (shaft dampers, mesh damping, bearing factors)
     params = arr["params"]
     keys, table_of = {}, np.empty(B, dtype=np.int64)
     for b in range(B):
-        key = (float(params[_P["c_q"], b]), float(params[_P["damping_factor"], b]))
+        key = (float(params[_P["c_q"], b]), float(params[_P["damping_factor"], b]),
+               float(pars[b].bearing_stiffness_scale), float(pars[b].bearing_damping_scale))
         table_of[b] = keys.setdefault(key, len(keys))
     k_top = TABLE_RANGE * k_max
     P = STEP_SAMPLES
     models, big, small, dense = [], [], [], []
-    for (c_q, damping_factor) in keys:
-        model = linear_model(pair, c_q)
+    for (c_q, damping_factor, k_scale, c_scale) in keys:
+        model = linear_model(pair, c_q, k_scale, c_scale)
         tb, ts, ds, td = propagator_tables(model, damping_factor, k_top, h, P)
         models.append(model)
         big.append(tb)
@@ -223,12 +229,12 @@ def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, t
     lay_d = dense_layout(model.n)
     A0s = np.ascontiguousarray(np.stack([m.A0 for m in models]))
     A0fs = np.ascontiguousarray(np.stack([m.A0_full for m in models]))
-    rate_max = np.array([_rate_max(m, dfac, k_top) for m, (_, dfac) in zip(models, keys)])
+    rate_max = np.array([_rate_max(m, key[1], k_top) for m, key in zip(models, keys)])
 
     # stiffness rows: the healthy row first, then each configuration's fault rows
     want_pairs = any(s is not None for s in seps)
-    total_parts = [healthy_rows(pair, body)]
-    pair_parts = [healthy_rows(pair, body, True)] if want_pairs else []
+    total_parts = [healthy_rows(stiff, body)]
+    pair_parts = [healthy_rows(stiff, body, True)] if want_pairs else []
     period = np.zeros(B, dtype=np.int64)
     row_start = np.zeros(B, dtype=np.int64)
     row_of_all = []
@@ -241,7 +247,7 @@ def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, t
         if not faults:
             continue
         faults, shift = _normalised_faults(faults)
-        row_of, rows = fault_rows(pair, faults, body, spall_torque(pair, faults, ops[b]),
+        row_of, rows = fault_rows(stiff, faults, body, spall_torque(pair, faults, ops[b]),
                                  use_pairs)
         if rows is None:
             continue

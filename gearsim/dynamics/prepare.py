@@ -4,6 +4,8 @@ constants and the initial states.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from typing import Sequence
 
@@ -55,7 +57,7 @@ def _operating_default(pair, operating):
 
 def _param_vector(pair: GearPair, op: Operating, par: DynamicParameters, sample_rate: float):
     p, g = pair.pinion, pair.gear
-    b = _bearings(pair)
+    b = _bearings(pair, par)
     a = pair.working_pressure_angle
     m_e = equivalent_mass(pair)
     D = g.inertia * p.base_radius ** 2 + p.inertia * g.base_radius ** 2
@@ -109,7 +111,7 @@ def _terms(terms, n):
 def _initial_state(pair, op, par, k_mean, n_h, hm):
     """Static equilibrium at the mean stiffness (no start-up jolt)."""
     g_ = pair.gear
-    b = _bearings(pair)
+    b = _bearings(pair, par)
     a = pair.working_pressure_angle
     W = op.load_torque / g_.base_radius  # = T_p / r_bp
     s = np.zeros(11 + 2 * n_h + 4)
@@ -126,6 +128,31 @@ def _initial_state(pair, op, par, k_mean, n_h, hm):
     for i in range(n_h):
         s[11 + 2 * i] = fs / (hm[i, 2] * hm[i, 0] ** 2)
     return s
+
+
+@functools.lru_cache(maxsize=64)
+def _without_bearings(pair: GearPair) -> GearPair:
+    """``pair`` with its bearing data removed (what its mesh stiffness depends on)."""
+    names = ("bearing_stiffness_x", "bearing_stiffness_y", "bearing_damping_x",
+             "bearing_damping_y")
+    return dataclasses.replace(
+        pair, pinion=dataclasses.replace(pair.pinion, **dict.fromkeys(names)),
+        gear=dataclasses.replace(pair.gear, **dict.fromkeys(names)))
+
+
+def design_steps_per_mesh(pair: GearPair, k_max: float, omega_min: float, pars) -> int:
+    """Integration steps per mesh cycle that configurations of parameters ``pars``
+    (DynamicParameters) need at the slowest speed ``omega_min`` (rad/s): RK4 stability for the
+    decaying modes of the linearised model (the overdamped bearing modes are stiff), RK4
+    accuracy for the oscillatory ones (STABLE_STEP, ACCURATE_STEP), at the largest mesh
+    damping ratio and bearing factors of ``pars``, and at least 8."""
+    scale = DynamicParameters(
+        bearing_stiffness_scale=max(p.bearing_stiffness_scale for p in pars),
+        bearing_damping_scale=max(p.bearing_damping_scale for p in pars))
+    lam_real, lam_osc = _fastest_rates(pair, k_max, max(p.mesh_damping_ratio for p in pars),
+                                       scale)
+    return max(8, int(math.ceil(
+        pair.mesh_angle / omega_min * max(lam_real / STABLE_STEP, lam_osc / ACCURATE_STEP))))
 
 
 CONFIGURATION_KEYS = ("faults", "operating", "parameters", "initial_angle")
@@ -169,7 +196,8 @@ def _batch_arrays(pair: GearPair, ops, pars, sample_rate, anti_alias_rate, durat
     params = np.stack([_param_vector(pair, op, par, anti_alias_rate or sample_rate)
                        for op, par in zip(ops, pars)])
     housing = np.stack([np.column_stack([2 * np.pi * np.array(p.housing.frequencies),
-                                         p.housing.damping_ratios, p.housing.modal_masses])
+                                         p.housing.damping_ratios,
+                                         p.housing.signed_modal_masses])
                         for p in pars])
     # kernel layout: the batch is the last, contiguous axis
     params_k = np.ascontiguousarray(params.T)
@@ -237,13 +265,14 @@ def _speed_range(pair: GearPair, ops, rate, grid_speed_range):
 
 
 def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, substeps, body,
-             anti_alias_rate=None, grid_speed_range=None):
+             anti_alias_rate=None, grid_speed_range=None, steps_per_mesh=None):
     """Validated inputs, angle grid, stiffness tables and initial states of a batch."""
     duration = check_positive("duration", duration)
     sample_rate = check_positive("sample_rate", sample_rate)
     transient = check_nonnegative("transient", transient)
     ops, pars, faults_list, phis, _ = _configurations(pair, configurations)
-    _bearings(pair)
+    for par in pars:
+        _bearings(pair, par)
     B = len(configurations)
     n_h = len(pars[0].housing.frequencies)
     # angle grid: fine enough for the fastest sample; nodes on the contact events
@@ -256,17 +285,26 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     # anti-alias filter are not integrated by RK4 (an exact discrete filter, _sensor_chain),
     # and the outputs are interpolated (several per step), so neither sets the step.
     omega_min = min(s_[0] for s_ in speeds) * 2 * math.pi / 60
-    k_max, k_mean = _healthy_stiffness_summary(pair, body)
-    lam_real, lam_osc = _fastest_rates(pair, k_max, max(p.mesh_damping_ratio for p in pars))
-    steps_per_mesh = substeps * max(8, int(math.ceil(
-        pair.mesh_angle / omega_min * max(lam_real / STABLE_STEP, lam_osc / ACCURATE_STEP))))
+    # the stiffness does not depend on the bearings: its tables are computed (and cached) for
+    # the pair without them, shared by pairs that differ in their bearings alone
+    stiff = _without_bearings(pair)
+    k_max, k_mean = _healthy_stiffness_summary(stiff, body)
+    design = substeps * design_steps_per_mesh(pair, k_max, omega_min, pars)
+    if steps_per_mesh is None:
+        steps_per_mesh = design
+    else:
+        steps_per_mesh = check_integer("steps_per_mesh", steps_per_mesh, minimum=1)
+        if steps_per_mesh < design:
+            raise ParameterError(f"steps_per_mesh {steps_per_mesh} is below the {design} steps "
+                                 "per mesh cycle the batch's stiffest configuration needs "
+                                 "(RK4 stability and accuracy at its slowest speed)")
     nodes, theta_m = _angle_grid(pair, steps_per_mesh)
     n_m = nodes.size
     hs = np.diff(np.append(nodes, theta_m))
 
     # stiffness at the stage angles: healthy table, and per faulty sample the cycles that differ
     continuous = _continuous_nodes(pair, nodes)
-    k_h = _healthy_stage_table(pair, body, steps_per_mesh).copy()
+    k_h = _healthy_stage_table(stiff, body, steps_per_mesh).copy()
     period = np.zeros(B, dtype=np.int64)
     row_start = np.zeros(B, dtype=np.int64)
     rows_all, dk_rows = [], []
@@ -278,9 +316,9 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
         try:
             hash(faults)
         except TypeError:  # a fault given by an array or a function: not cached
-            row_of, diff = _fault_table.__wrapped__(pair, faults, body, steps_per_mesh, torque)
+            row_of, diff = _fault_table.__wrapped__(stiff, faults, body, steps_per_mesh, torque)
         else:
-            row_of, diff = _fault_table(pair, faults, body, steps_per_mesh, torque)
+            row_of, diff = _fault_table(stiff, faults, body, steps_per_mesh, torque)
         period[b] = row_of.size
         row_start[b] = sum(len(r) for r in rows_all)
         # the cycle of the table's faults c - shift is cycle c of this configuration's

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..geometry import GearPair
 from .linear import _bearings, equivalent_mass
+from .parameters import DynamicParameters
 
 TABLE_NODES = 512
 """Nodes of the propagator table, uniform in sqrt(k) from 0 to sqrt(TABLE_RANGE k_max).
@@ -63,9 +64,9 @@ class LinearModel:
         return self.w.size
 
 
-def _full_model(pair: GearPair, c_q: float):
+def _full_model(pair: GearPair, c_q: float, par=None):
     p, g = pair.pinion, pair.gear
-    b = _bearings(pair)
+    b = _bearings(pair, par)
     a = pair.working_pressure_angle
     ca, sa = math.cos(a), math.sin(a)
     m_e = equivalent_mass(pair)
@@ -89,12 +90,17 @@ def _full_model(pair: GearPair, c_q: float):
     return A, w, vx, vv, bq
 
 
-@functools.lru_cache(maxsize=32)
-def linear_model(pair: GearPair, c_q: float) -> LinearModel:
-    """The model of ``pair`` with the reduced torsional damping ``c_q`` (N s/m), reduced to
-    the line of action where both gears' bearings are isotropic."""
-    A, w, vx, vv, bq = _full_model(pair, c_q)
-    b = _bearings(pair)
+@functools.lru_cache(maxsize=256)
+def linear_model(pair: GearPair, c_q: float, bearing_stiffness_scale: float = 1.0,
+                 bearing_damping_scale: float = 1.0) -> LinearModel:
+    """The model of ``pair`` with the reduced torsional damping ``c_q`` (N s/m) and its
+    bearings' stiffness and damping times the given factors
+    (``DynamicParameters.bearing_*_scale``), reduced to the line of action where both gears'
+    bearings are isotropic."""
+    par = DynamicParameters(bearing_stiffness_scale=bearing_stiffness_scale,
+                            bearing_damping_scale=bearing_damping_scale)
+    A, w, vx, vv, bq = _full_model(pair, c_q, par)
+    b = _bearings(pair, par)
     isotropic = all(b[i, 0] == b[i, 1] and b[i, 2] == b[i, 3] for i in range(2))
     if isotropic:
         a = pair.working_pressure_angle

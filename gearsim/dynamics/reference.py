@@ -33,6 +33,9 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
     op = prep["ops"][0]
     if op.speed_fluctuation:
         raise ParameterError("reference_simulation supports constant speed only")
+    if prep["pars"][0].housing.anti_alias_order != 4:
+        raise ParameterError("reference_simulation integrates the 4th-order anti-alias filter "
+                             "only (housing.anti_alias_order=4)")
     deriv, _ = _kernel()
     c = np.ascontiguousarray(prep["params"][:, 0])
     hk, hc, hinv = (np.ascontiguousarray(prep["housing"][i, :, 0]) for i in range(3))
@@ -140,6 +143,9 @@ def reference_exponential(pair: GearPair, configuration: dict | None = None,
     op = prep["ops"][0]
     if op.speed_fluctuation:
         raise ParameterError("reference_exponential supports constant speed only")
+    if prep["pars"][0].housing.anti_alias_order != 4:
+        raise ParameterError("reference_exponential integrates the 4th-order anti-alias filter "
+                             "only (housing.anti_alias_order=4)")
     deriv, _ = _kernel()
     c = np.ascontiguousarray(prep["params"][:, 0])
     c_free = c.copy()
@@ -148,7 +154,7 @@ def reference_exponential(pair: GearPair, configuration: dict | None = None,
     hm = par.housing
     hk = (2 * np.pi * np.array(hm.frequencies)) ** 2
     hc = 2.0 * np.array(hm.damping_ratios) * 2 * np.pi * np.array(hm.frequencies)
-    hinv = 1.0 / np.array(hm.modal_masses)
+    hinv = 1.0 / np.array(hm.signed_modal_masses)
     nh = hk.size
     theta_m = prep["theta_m"]
     omega = c[21]
@@ -311,11 +317,11 @@ def reference_exponential(pair: GearPair, configuration: dict | None = None,
 def _initial_full_state(prep, pair, nh, body):
     """The RK4 kernel's full initial state (mechanics, time, housing path, filter) of the
     configuration of ``prep`` (static equilibrium; the exponential integrator starts there)."""
-    from .prepare import _initial_state
+    from .prepare import _initial_state, _without_bearings
     from .tables import _healthy_stiffness_summary
     op, par = prep["ops"][0], prep["pars"][0]
     hm = par.housing
     housing = np.column_stack([2 * np.pi * np.array(hm.frequencies), hm.damping_ratios,
-                               hm.modal_masses])
-    _, k_mean = _healthy_stiffness_summary(pair, body)
+                               hm.signed_modal_masses])
+    _, k_mean = _healthy_stiffness_summary(_without_bearings(pair), body)
     return _initial_state(pair, op, par, k_mean, nh, housing)

@@ -131,7 +131,8 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
                    sample_rate: float = 20_000.0, transient: float = 0.05,
                    substeps: int = 1, body: str = "improved", store_state: bool = False,
                    oversample: int = 4, grid_speed_range: tuple | None = None,
-                   outputs: Sequence[str] | None = None, method: str = "exponential"):
+                   outputs: Sequence[str] | None = None, steps_per_mesh: int | None = None,
+                   method: str = "exponential"):
     """Simulate many configurations of one gear pair at once.
 
     Parameters
@@ -167,6 +168,14 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
         mesh damping): configurations of different ratios batched together share the finer
         grid, and their results differ from those of each alone at about 1e-3 (the dataset
         generator uses one ratio for every instance).
+    steps_per_mesh : int, optional
+        ``method="rk4"`` only: integration steps per mesh cycle instead of the batch's own
+        design (its stiffest
+        configuration's at its slowest speed; more than that is refused: the grid would be
+        unstable or inaccurate). With ``grid_speed_range`` the grid is then fixed by the
+        caller, whatever the batch's bearings and mesh damping ratios: the dataset generator
+        gives the design of a domain's stiffest parameters, so that records of different
+        bearings and damping share batches without depending on them.
     body : str
         Gear-body model of the stiffness.
     store_state : bool
@@ -212,6 +221,9 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
     # margin on both ends absorbs the filter's edge effects.
     margin = DECIMATION_MARGIN if oversample > 1 else 0.0
     method = check_choice("method", method, METHODS)
+    if method != "rk4" and steps_per_mesh is not None:
+        raise ParameterError("steps_per_mesh sets method='rk4''s grid; method='exponential' "
+                             "steps by the output sample (substeps refines it)")
     prepare = _prepare if method == "rk4" else _exponential().prepare_exponential
     if method == "rk4" and not isinstance(configurations, (dict, str)) and any(
             isinstance(c, dict) and c.get("tooth_separation") is not None
@@ -220,7 +232,8 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
                              "); use method='exponential'")
     prep = prepare(pair, configurations, duration + 2 * margin, sample_rate * oversample,
                    max(transient - margin, 0.0) if oversample > 1 else transient, substeps,
-                   body, anti_alias_rate=sample_rate, grid_speed_range=grid_speed_range)
+                   body, anti_alias_rate=sample_rate, grid_speed_range=grid_speed_range,
+                   **({"steps_per_mesh": steps_per_mesh} if method == "rk4" else {}))
     B = prep["state0"].shape[0 if method == "rk4" else 1]
     n_out = prep["t_out"].size
     n_final = int(round(duration * sample_rate))
@@ -299,7 +312,7 @@ def simulate(pair: GearPair, operating: Operating | None = None, faults=(),
     vel = np.column_stack([st[:, 5], st[:, 6], tp * st[:, 9], st[:, 7], st[:, 8], tg * st[:, 9]])
     acc = np.column_stack([st[:, 10], st[:, 11], tp * st[:, 14], st[:, 12], st[:, 13],
                            tg * st[:, 14]])
-    b = _bearings(pair)
+    b = _bearings(pair, out["parameters"][0])
     bearing = np.column_stack([b[0, 0] * st[:, 0] + b[0, 2] * st[:, 5],
                                b[0, 1] * st[:, 1] + b[0, 3] * st[:, 6],
                                b[1, 0] * st[:, 2] + b[1, 2] * st[:, 7],
