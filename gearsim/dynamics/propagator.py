@@ -123,19 +123,6 @@ def linear_model(pair: GearPair, c_q: float, bearing_stiffness_scale: float = 1.
     return model
 
 
-def table_layout(n: int) -> dict:
-    """Offsets of one node's data in a table row: Phi (n x n, row-major), Gamma_0, Gamma_1/2,
-    Gamma_1 (the responses to the input basis functions (1 - u)(1 - 2u), 4u(1 - u), u(2u - 1)
-    along w, u = tau / h), Gamma_q (a constant motor force along bq), H00, H10, H01, H11 (the
-    responses along w to the cubic Hermite basis 1 - 3u^2 + 2u^3, u - 2u^2 + u^3,
-    3u^2 - 2u^3, u^3 - u^2) and G (2 x 2: the deflection and its rate at the step's end per
-    unit input at u = 1/2 and u = 1)."""
-    o = dense_layout(n)
-    o["G"] = o["size"]
-    o["size"] = o["G"] + 4
-    return o
-
-
 INPUT_DEGREE = 5
 """Degree of the input polynomial along the mesh direction over a step: the quadratic of the
 stiffness's difference to the node plus the quintic Hermite polynomial of the node's part of
@@ -173,7 +160,49 @@ def dense_layout(n: int) -> dict:
     return o
 
 
-@functools.lru_cache(maxsize=16)
+TAYLOR_TOLERANCE = 1e-17
+"""Bound on the Taylor remainder of :func:`_expm_stack`, relative (a tenth of double
+precision's rounding)."""
+
+
+def _expm_stack(M: np.ndarray) -> np.ndarray:
+    """exp of each matrix of the stack ``M`` (..., n, n): scaling and squaring with a Taylor
+    polynomial (Horner's rule) whose remainder bound ||X||^(m+1) / (m+1)! for the scaled
+    1-norm ||X|| <= 1/2 is below :data:`TAYLOR_TOLERANCE` (Higham, *Functions of Matrices*,
+    SIAM 2008, sec. 10.3), one scaling and degree for the stack (its largest 1-norm's), all
+    in batched products (scipy's ``expm`` takes a stack one matrix at a time: 0.2 against
+    0.01 s for a table of 512 nodes)."""
+    norm = float(np.max(np.sum(np.abs(M), axis=-2))) if M.size else 0.0
+    squarings = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
+    x = norm / 2.0 ** squarings
+    degree, term = 1, x
+    while degree < 30 and term * x / (degree + 1) > TAYLOR_TOLERANCE:
+        degree += 1
+        term *= x / degree
+    X = M / 2.0 ** squarings
+    eye = np.broadcast_to(np.eye(M.shape[-1]), M.shape)
+    E = eye + X / degree
+    for j in range(degree - 1, 0, -1):
+        E = eye + (X @ E) / j
+    for _ in range(squarings):
+        E = E @ E
+    return E
+
+
+@functools.lru_cache(maxsize=1)
+def _blas_controller():
+    from threadpoolctl import ThreadpoolController
+    return ThreadpoolController()
+
+
+def _one_blas_thread():
+    """One BLAS thread: products of 13 x 13 matrices are 40 times slower threaded (0.9 s
+    against 0.02 s for a table on 2 cores). The controller is built once (its library scan
+    costs 15 ms)."""
+    return _blas_controller().limit(limits=1, user_api="blas")
+
+
+@functools.lru_cache(maxsize=64)
 def propagator_tables(model: LinearModel, damping_factor: float, k_top: float, h: float,
                       samples: int):
     """The tables of a step of ``samples`` small steps h (s) and of the small step itself:
@@ -188,9 +217,6 @@ def propagator_tables(model: LinearModel, damping_factor: float, k_top: float, h
     along w and to a constant along bq), one exponential for the first and products of it for
     the others. The small step's own table is the first one with its inputs in t / h.
     """
-    from scipy.linalg import expm
-    from threadpoolctl import threadpool_limits
-
     n = model.n
     N = TABLE_NODES
     D = INPUT_DEGREE + 1
@@ -227,14 +253,11 @@ def propagator_tables(model: LinearModel, damping_factor: float, k_top: float, h
 
     lay, dl = table_layout(n), dense_layout(n)
     # the exponential of the balanced matrix: velocities in units of a length per small step
-    # (D = diag(1, h, 1)), so that its norm is (omega h)^2, not omega^2 h (scipy's expm
-    # then needs no squarings: 0.3 instead of 5 ms a node)
+    # (D = diag(1, h, 1)), so that its norm is (omega h)^2, not omega^2 h (few squarings)
     scale = np.ones(size)
     scale[n // 2:n] = h
-    # one BLAS thread: 512 products of 13 x 13 matrices are 40 times slower threaded (0.9 s
-    # against 0.02 s on 2 cores)
-    with threadpool_limits(limits=1, user_api="blas"):
-        first = expm(scale[:, None] * (Z / samples) / scale[None, :])
+    with _one_blas_thread():
+        first = _expm_stack(scale[:, None] * (Z / samples) / scale[None, :])
         first = first / scale[:, None] * scale[None, :]
         powers = [first]
         for _ in range(samples - 1):
