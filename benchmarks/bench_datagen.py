@@ -1,10 +1,13 @@
-"""End-to-end dataset generation speed: windows per second with 1 and 2 workers, and the
-broad training domain against domain=rig in the same run.
+"""End-to-end dataset generation speed: windows per second with 1 and 2 workers, the broad
+training domain against domain=rig, and the exponential integrator (the default) against
+``method=rk4``, all in the same run.
 
 4096-sample windows at 20 kHz, the default scenario; domain=rig with 1 and 2 workers, then
 domain=broad (the datagen default: random transfer paths, sensors, noise, operation, bearings
 and mesh damping per instance) with 1 worker, whose rate over rig's with 1 worker is the
-ratio the broad domain is held to (>= 0.8). Each run is a fresh ``python -m datagen`` process,
+ratio the broad domain is held to (>= 0.8); then domain=rig with 2 workers and domain=broad
+with 1 worker again with ``method=rk4``: the ratio of the 2-worker rig rates is the
+integrator's end-to-end gain (target >= 3). Each run is a fresh ``python -m datagen`` process,
 so every figure pays the same start-up (imports, loading the compiled kernel); the rate is
 the generator's own figure (windows over the wall time of the generation, from planning to
 the last shard; assembly excluded), the process wall time is printed next to it. Prints
@@ -26,10 +29,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def measure(workers: int, n_instances: int, tmp: Path, domain: str = "rig"):
+def measure(workers: int, n_instances: int, tmp: Path, domain: str = "rig",
+            method: str = "exponential"):
     """(windows/s as the generator reports it, process wall time in s)."""
-    cmd = [sys.executable, "-m", "datagen", f"out={tmp / f'{domain}_w{workers}.h5'}",
+    cmd = [sys.executable, "-m", "datagen", f"out={tmp / f'{domain}_w{workers}_{method}.h5'}",
            f"n_instances={n_instances}", f"workers={workers}", f"domain={domain}",
+           f"method={method}",
            "progress=false", "overwrite=true", f"hydra.run.dir={tmp / 'hydra'}"]
     t0 = time.perf_counter()
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=True)
@@ -43,10 +48,13 @@ def measure(workers: int, n_instances: int, tmp: Path, domain: str = "rig"):
 def main(n_instances: int = 384):
     tmp = Path(tempfile.mkdtemp())
     try:
-        measure(1, 4, tmp)  # compile the kernel into numba's cache if it is not there yet
+        for method in ("exponential", "rk4"):  # compile the kernels into numba's cache
+            measure(1, 4, tmp, method=method)
         w1, wall1 = measure(1, n_instances, tmp)
         b1, wall_b = measure(1, n_instances, tmp, "broad")  # next to rig's: the same load
         w2, wall2 = measure(2, n_instances, tmp)
+        r2, wall_r2 = measure(2, n_instances, tmp, method="rk4")
+        rb1, wall_rb = measure(1, n_instances, tmp, "broad", method="rk4")
         peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -57,6 +65,10 @@ def main(n_instances: int = 384):
           f"this script: the main and worker processes of every run; target < 1024)")
     print(f"domain=broad with 1 worker: {b1:.1f} windows/s ({wall_b:.1f} s in all), "
           f"{b1 / w1:.2f} times domain=rig's (target >= 0.8)")
+    print(f"method=rk4: domain=rig with 2 workers {r2:.1f} windows/s ({wall_r2:.1f} s in all), "
+          f"domain=broad with 1 worker {rb1:.1f} ({wall_rb:.1f} s); the exponential integrator "
+          f"generates {w2 / r2:.2f} times as fast on rig (target >= 3), {b1 / rb1:.2f} times on "
+          "broad")
     print(json.dumps({"windows_per_second_1_worker": round(w1, 2),
                       "windows_per_second_2_workers": round(w2, 2),
                       "scaling": round(w2 / w1, 3), "peak_memory_mb_largest_process": round(peak, 1),
@@ -64,6 +76,9 @@ def main(n_instances: int = 384):
                       "process_wall_seconds_2_workers": round(wall2, 2),
                       "broad_windows_per_second_1_worker": round(b1, 2),
                       "broad_over_rig": round(b1 / w1, 3),
+                      "rk4_windows_per_second_2_workers": round(r2, 2),
+                      "rk4_broad_windows_per_second_1_worker": round(rb1, 2),
+                      "ratio": round(w2 / r2, 3), "broad_ratio": round(b1 / rb1, 3),
                       "n_instances": n_instances}))
 
 

@@ -4,8 +4,10 @@ A spall on pinion tooth 3 of ``seed_dynamics`` (centre at 1.01 pitch radii, 1.6 
 flank, 5 mm wide, 0.5 mm deep; 1000 rpm, 30 N·m, no manufacturing errors) against copies with
 one edge moved along the flank, or another width or depth. Printed: the relative RMS distance
 ||x_copy - x_spall|| / ||x_spall - x_healthy|| of the mesh stiffness (over the tooth's
-contact), of the dynamic transmission error and of the housing acceleration (0.3 s after a
-0.05 s transient, 20 kHz): 1 is as far as removing the spall. Run:
+contact, with the contact band of the operating torque at the spall's edges), of the dynamic
+transmission error and of the housing acceleration (0.3 s after a 0.05 s transient, 20 kHz):
+1 is as far as removing the spall; then the ratio of the distances for 1 and 10 um (a tenth
+where the response is continuous in the edge's position). Run:
 ``python examples/spall_edge_sensitivity.py``.
 """
 
@@ -32,7 +34,7 @@ def main():
 
     lo, hi = y - 0.5 * spall.length, y + 0.5 * spall.length
     cases = [("the spall itself", spall)]
-    for d in (10e-6, 25e-6, 50e-6, 100e-6, 200e-6):
+    for d in (1e-6, 10e-6, 25e-6, 50e-6, 100e-6, 200e-6):
         cases.append((f"upper edge {d * 1e6:+.0f} um", with_edges(lo, hi + d)))
         cases.append((f"lower edge {-d * 1e6:+.0f} um", with_edges(lo - d, hi)))
     for f in (0.95, 1.05):
@@ -44,18 +46,25 @@ def main():
     configs = [{"operating": op, "faults": [s]} for _, s in cases] + [{"operating": op}]
     res = gearsim.simulate_batch(pair, configs, duration=0.3, transient=0.05)
     angles = np.linspace(2 * pair.mesh_angle, 6 * pair.mesh_angle, 4000)  # tooth 3's contact
-    k = np.stack([gearsim.mesh_stiffness(pair, c.get("faults", ()), angles=angles).stiffness
-                  for c in configs])
+    torque = op.load_torque * gear.base_radius / pair.gear.base_radius  # the pinion's
+    k = np.stack([gearsim.mesh_stiffness(pair, c.get("faults", ()), angles=angles,
+                                         torque=torque).stiffness for c in configs])
     signals = {"mesh stiffness": k, "DTE": res["dte"], "housing acceleration":
                res["housing_acceleration"]}
     print("| copy of the spall | " + " | ".join(signals) + " |")
     print("|---|" + "---|" * len(signals))
+    dist = {}
     for i, (name, _) in enumerate(cases):
         cells = []
-        for x in signals.values():
+        for key, x in signals.items():
             ref, healthy = x[0], x[-1]
-            cells.append(f"{np.linalg.norm(x[i] - ref) / np.linalg.norm(ref - healthy):.3f}")
+            dist[name, key] = np.linalg.norm(x[i] - ref) / np.linalg.norm(ref - healthy)
+            cells.append(f"{dist[name, key]:.3f}")
         print(f"| {name} | " + " | ".join(cells) + " |")
+    for edge, sign in (("upper", "+"), ("lower", "-")):
+        print(f"{edge} edge, 1 um over 10 um: " + ", ".join(
+            f"{key} {dist[f'{edge} edge {sign}1 um', key] / dist[f'{edge} edge {sign}10 um', key]:.3f}"
+            for key in signals))
     # the contact point's roll angle grows at the shaft speed: dy/dt = dy/d(roll) * omega
     roll = np.sqrt(np.maximum((radii / gear.base_radius) ** 2 - 1.0, 0.0))
     pitch = int(np.argmin(np.abs(radii - gear.pitch_radius)))
@@ -70,7 +79,7 @@ def main():
                + (1 - pair.gear.poisson_ratio ** 2) / pair.gear.youngs_modulus)
     P = op.load_torque / gear.base_radius / min(gear.face_width, pair.gear.face_width)
     print(f"Hertzian half-width at the pitch point, {op.load_torque:g} N·m on one pair: "
-          f"{np.sqrt(4 * P * R / (np.pi * E)) * 1e6:.0f} um (the model's contact is a line)")
+          f"{np.sqrt(4 * P * R / (np.pi * E)) * 1e6:.0f} um")
 
 if __name__ == "__main__":
     main()
