@@ -365,6 +365,10 @@ def validate(cfg) -> None:
     check_integer("seed", cfg.seed, minimum=0)
     check_choice("body", cfg.body, BODY_MODELS)
     check_choice("method", cfg.method, METHODS)
+    if cfg.method == "rk4" and cfg.domain.manufacturing == "iso1328":
+        raise ParameterError("method=rk4 cannot simulate domain.manufacturing=iso1328 (the "
+                             "per-tooth deviations need the per-pair contact of "
+                             "method=exponential); use domain.manufacturing=terms with rk4")
     samples = float(cfg.record_duration) * float(cfg.sample_rate)
     if not samples < 2 ** 53:  # beyond any memory, and beyond an exact sample count
         raise ParameterError(f"record_duration x sample_rate = {samples:.3g} samples a record: "

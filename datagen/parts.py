@@ -271,9 +271,6 @@ def check_domain(d, sample_rate: float, default_body: str) -> None:
     if not d.accuracy_grades or any(not 1 <= int(g) <= 11 for g in d.accuracy_grades):
         raise ParameterError(f"domain.accuracy_grades must list ISO 1328-1 flank tolerance "
                              f"classes 1 to 11, got {list(d.accuracy_grades)}")
-    if d.manufacturing == "iso1328":
-        raise ParameterError("domain.manufacturing=iso1328 needs the dynamic model's per-pair "
-                             "tooth separation, which it does not have yet")
     # the speed's fluctuation in all: below the 20 % the integration grid's bands allow
     total = (float(d.speed_fluctuation[1]) + float(d.speed_drift[1])
              + 2 * float(d.speed_harmonics[1])

@@ -224,6 +224,11 @@ def sample_instance(cfg, index: int, pair) -> dict:
         for order in rng.integers(2, pair.pinion.teeth, size=3):
             te.append((float(order), pitch * float(rng.uniform(0.3, 1.0)),
                        float(rng.uniform(0, 2 * math.pi))))
+    if dom.manufacturing == "iso1328":
+        # the gears' deviations (draw_manufacturing) hold their runout and pitch errors:
+        # the shaft-order terms are drawn (the stream stays that of "terms") but not applied
+        runout_p = runout_g = pitch = 0.0
+        te = []
     snr = None if dom.snr_db is None else _uniform(rng, dom.snr_db, ex.get("snr_db"))
     headroom = _uniform(rng, dom.adc_headroom)
     record = int(round(cfg.record_duration * cfg.sample_rate))

@@ -74,11 +74,13 @@ PARTS = {
     "speed: once per revolution, drift, orders 2-3, random": (
         "broad", lambda n, o: _graft_operating(n, o, "speed_fluctuation")),
     "load fluctuation": ("broad", lambda n, o: _graft_operating(n, o, "load_fluctuation")),
-    "manufacturing: run-out and pitch errors (terms)": (
-        "broad", lambda n, o: _graft_parameters(n, o, "transmission_error_terms")),
+    "manufacturing: run-out and pitch errors (terms, rig)": (
+        "rig", lambda n, o: _graft_parameters(n, o, "transmission_error_terms")),
+    "manufacturing: ISO 1328-1 classes 5-8, per tooth (broad)": (
+        "broad", lambda n, o: {"tooth_separation": o["tooth_separation"]}),
     "mesh damping ratio 0.03-0.15": (
         "broad", lambda n, o: _graft_parameters(n, o, "mesh_damping_ratio")),
-    "bearing stiffness x 0.5-2, damping x 0.5-1": ("broad", lambda n, o: {
+    "bearing stiffness and damping x 0.5-2": ("broad", lambda n, o: {
         "parameters": __import__("dataclasses").replace(
             n["parameters"], bearing_stiffness_scale=o["parameters"].bearing_stiffness_scale,
             bearing_damping_scale=o["parameters"].bearing_damping_scale)}),
@@ -111,7 +113,9 @@ def _records(cfg, insts, faults: bool):
     from .generate import simulate_cases
     cases = [(it, {"operating": it["operating"], "parameters": it["parameters"],
                    "initial_angle": it["initial_angle"],
-                   "faults": it["faults"] if faults else ()}) for it in insts]
+                   "faults": it["faults"] if faults else (),
+                   **({"tooth_separation": it["tooth_separation"]}
+                      if "tooth_separation" in it else {})}) for it in insts]
     return np.stack([r["housing_acceleration"] for r in
                      simulate_cases(cfg, cfg.__dict__["_pair"], cases)])
 

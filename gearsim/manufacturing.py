@@ -58,6 +58,7 @@ All lengths are SI (m) inside; the tolerances are returned in metres too.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import math
 
@@ -190,23 +191,39 @@ class GearDeviations:
 
 
 FORM_GRID = 33
-"""Samples of a tooth's profile form deviation along its evaluation range (linearly
-interpolated between them)."""
+"""Samples of a tooth's profile form deviation along its evaluation range."""
 
 
 def _profile_grid():
     return np.linspace(0.0, 1.0, FORM_GRID)
 
 
+def _form_basis(u):
+    """The functions a profile form deviation is read in, at relative roll lengths ``u``
+    (shape u.shape + (2 PROFILE_HARMONICS + 2,)): sin and cos (pi h u), h = 1 ..
+    PROFILE_HARMONICS, and the line 1, u."""
+    u = np.asarray(u, dtype=float)[..., None]
+    h = np.arange(1, PROFILE_HARMONICS + 1)
+    return np.concatenate([np.sin(np.pi * u * h), np.cos(np.pi * u * h), np.ones_like(u), u],
+                          axis=-1)
+
+
+@functools.lru_cache(maxsize=1)
+def _form_projection():
+    """(FORM_GRID, basis) least-squares map of the grid's samples to :func:`_form_basis`'s
+    coefficients."""
+    return np.linalg.pinv(_form_basis(_profile_grid())).T
+
+
 def _interpolate(samples, u):
     """Values of per-tooth samples (..., FORM_GRID) on :func:`_profile_grid` at relative roll
-    lengths ``u`` (same leading shape), clamped to [0, 1]."""
-    x = np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * (FORM_GRID - 1)
-    i = np.minimum(np.floor(x).astype(np.int64), FORM_GRID - 2)
-    w = x - i
-    lo = np.take_along_axis(samples, i[..., None], axis=-1)[..., 0]
-    hi = np.take_along_axis(samples, (i + 1)[..., None], axis=-1)[..., 0]
-    return lo + w * (hi - lo)
+    lengths ``u`` (same leading shape), clamped to [0, 1]: the samples' least-squares fit by
+    :func:`_form_basis` (exact for :func:`draw_deviations`' waviness, which lies in it; a
+    smooth function of u, as the dynamics' per-pair contact needs, where linear
+    interpolation between the samples would put a kink at each)."""
+    coef = np.asarray(samples, dtype=float) @ _form_projection()
+    x = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+    return np.sum(coef * _form_basis(x), axis=-1)
 
 
 def draw_deviations(gear: Gear, grade: int, rng, usage=(0.5, 1.0)) -> GearDeviations:

@@ -304,7 +304,8 @@ def test_interrupted_run_resumes_to_the_same_data(tmp_path, sig):
     ("domain.mesh_damping_ratio=[0.03,0.8]", "domain.mesh_damping_ratio: max must be <= 0.5"),
     ("domain.bearing_stiffness_factor=[0.05,2]",
      "domain.bearing_stiffness_factor: min must be >= 0.1"),
-    ("domain.manufacturing=iso1328", "needs the dynamic model's per-pair tooth separation"),
+    ("domain.manufacturing=iso13280", "domain.manufacturing must be one of"),
+    ("domain.manufacturing=iso1328 method=rk4", "method=rk4 cannot simulate"),
 ])
 def test_invalid_config_is_a_clear_error_and_writes_nothing(tmp_path, override, words):
     with pytest.raises(ParameterError, match=re.escape(words)):

@@ -136,7 +136,7 @@ RIG_IN_BROAD = ["domain.name=rig", "domain.housing_frequency_scale=[0.85,1.15]",
                 "domain.load_random=[0.0,0.0]", "domain.mesh_damping_ratio=[0.1,0.1]",
                 "domain.bearing_stiffness_factor=[1.0,1.0]",
                 "domain.bearing_damping_factor=[1.0,1.0]", "domain.body_probabilities.improved=1.0",
-                "domain.body_probabilities.halfplane=0.0"]
+                "domain.body_probabilities.halfplane=0.0", "domain.manufacturing=terms"]
 
 
 def test_broad_at_rigs_values_is_rig_to_the_bit(tmp_path):
@@ -270,8 +270,8 @@ def test_schema_versions_one_and_two_read_and_others_do_not(tmp_path):
 
 
 def test_the_manufacturing_deviations_are_drawn_for_a_class_of_the_domain(tmp_path):
-    # what the iso1328 manufacturing draws (its simulation waits for the dynamics' per-pair
-    # separation): a class among the domain's, both gears' deviations within it, its own
+    # what the iso1328 manufacturing draws (simulated by the dynamics' per-pair contact,
+    # tests/test_manufacturing.py): a class among the domain's, both gears' deviations within it, its own
     # stream (the same deviations whatever the other parts)
     from datagen.sampling import draw_manufacturing
     from gearsim.manufacturing import tolerances

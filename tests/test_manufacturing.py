@@ -143,3 +143,40 @@ def test_the_separation_is_reproducible_and_keyed():
         ToothSeparation(PAIR, a.gear, a.gear)
     with pytest.raises(ValueError):  # read-only: the key stays the object's
         a.pinion.single_pitch[0] = 1.0
+
+
+def test_the_dynamics_follow_the_deviations_from_tooth_to_tooth():
+    # simulated with the deviations (the per-pair contact of gearsim.dynamics): the mean
+    # deflection over each mesh cycle follows the separation of the pair that touches first
+    # (the quasi-static delta = e_first + F / k), so a class-9 gear shows tooth-to-tooth
+    # variation of tens of micrometres where the ideal gear's cycles are alike to 0.2 %;
+    # the tolerances scale by (sqrt 2)^(A - 5), and while the teeth stay in contact the
+    # response is linear in them: class 3 is twice as far from the ideal gear as class 1
+    # (1.99 measured), which approaches it as the class gets finer
+    from gearsim import Operating, mesh_stiffness, simulate_batch
+    op = Operating(1000.0, 30.0)
+    seps = {g: tooth_separation(PAIR, g, np.random.default_rng(3)) for g in (1, 3, 9)}
+    cfgs = [{"operating": op}] + [{"operating": op, "tooth_separation": s}
+                                  for s in seps.values()]
+    r = simulate_batch(PAIR, cfgs, duration=0.06, transient=0.03, oversample=1,
+                       outputs=["dte", "mesh_force", "pinion_angle"])
+    phi = r["pinion_angle"][0]
+    cycle = np.floor(phi / PAIR.mesh_angle).astype(int)
+    cycles = np.unique(cycle)[1:-1]
+
+    def cycle_means(x):
+        return np.array([x[cycle == c].mean() for c in cycles])
+
+    ideal = cycle_means(r["dte"][0])
+    assert ideal.std() < 5e-3 * ideal.mean()
+    in_contact = mesh_stiffness(PAIR, angles=phi).pair_stiffness > 0
+    for i, (grade, sep) in enumerate(seps.items(), start=1):
+        first = np.where(in_contact, sep.separation(phi), np.inf).min(axis=-1)
+        m, p = cycle_means(r["dte"][i]), cycle_means(first)
+        assert np.corrcoef(m, p)[0, 1] > (0.99 if grade < 9 else 0.9), grade
+        assert m.std() == pytest.approx(p.std(), rel=0.05 if grade < 9 else 0.2), grade
+    assert cycle_means(r["dte"][3]).std() > 10e-6            # class 9: tens of micrometres
+    assert r["mesh_force"][1:3].min() > 0                     # classes 1, 3 stay in contact
+    dist = [np.sqrt(np.mean((r["dte"][i] - r["dte"][0]) ** 2)) for i in (1, 2, 3)]
+    assert dist[1] / dist[0] == pytest.approx(2.0, rel=0.05)
+    assert dist[0] < dist[1] < dist[2]

@@ -55,8 +55,8 @@ crack_mouth_probabilities: {fillet: 1.0, root: 0.0, base: 0.0}   # gearsim.Crack
                                      # mouth needs a crack steeper than 80°: none)
 mesh_damping_ratio: [0.03, 0.15]
 bearing_stiffness_factor: [0.5, 2.0]
-bearing_damping_factor: [0.5, 1.0]   # the preset's (the thesis's 1.5e5 N s/m) makes the bearing
-                                     # modes overdamped (damping ratio about 4): more damping
-                                     # only stiffens the integration (its step halves at 2x)
-manufacturing: terms
+bearing_damping_factor: [0.5, 2.0]   # log-uniform, x/÷ 2: the exponential integrator
+                                     # propagates the overdamped bearing modes exactly at any
+                                     # damping (method=rk4's grid would halve its step at 2x)
+manufacturing: iso1328               # per-tooth ISO 1328-1 deviations (gearsim.manufacturing)
 accuracy_grades: [5, 6, 7, 8]

@@ -49,5 +49,5 @@ bearing_stiffness_factor: [0.5, 2.0]
 bearing_damping_factor: [0.5, 1.0]   # the preset's (the thesis's 1.5e5 N s/m) makes the bearing
                                      # modes overdamped (damping ratio about 4): more damping
                                      # only stiffens the integration (its step halves at 2x)
-manufacturing: terms
+manufacturing: iso1328               # per-tooth ISO 1328-1 deviations, classes unseen in broad
 accuracy_grades: [4, 9]
