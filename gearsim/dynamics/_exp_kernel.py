@@ -22,7 +22,9 @@ import numba as nb
 import numpy as np
 
 from ._rk4_kernel import _sensor_chain
-from ._exp_common import (ANCHOR_STEPS, BIG_MARGIN, CARRY, CCA, CCELL, CE, CKA, CYC, E_E, E_ED,
+# (the I_* indices are re-exported: exponential.py checks them against prepare._P)
+from ._exp_common import (  # noqa: F401
+    ANCHOR_STEPS, BIG_MARGIN, CARRY, CCA, CCELL, CE, CKA, CYC, E_E, E_ED,
     E_F0, E_OM, E_PHI, I_CONTACT_LOSS, I_DAMPING, I_E0, I_F0_G, I_F0_P, I_J_EQ, I_M_E,
     I_OMEGA0, I_RATIO, I_TORQUE_G, MAX_PAIRS, N_EP, N_Q, PSI_FLOOR, ROW, SOFF, _anchor,
     _angle_functions, _cell, _dot, _dphi, _enter_cycle, _fill, _kval, _point, _rotate,
