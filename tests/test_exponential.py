@@ -144,7 +144,12 @@ def test_a_short_tooth_against_dop853(pair):
     kw = dict(duration=0.004, transient=0.0085, sample_rate=80_000.0)  # tooth 3 in slot 1
     ref = reference_exponential(pair, cfg, rtol=1e-10, **kw)
     ours = simulate_batch(pair, [cfg], oversample=1, **kw)
-    assert _rel_rms(ours["dte"][0], ref["dte"]) < 1e-6  # 2e-8 measured
+    # steps of four samples, as without a separation: 1.2e-5 measured (2e-8 sample by
+    # sample), and fourth order as the step is halved
+    error = _rel_rms(ours["dte"][0], ref["dte"])
+    assert error < 5e-5
+    half = simulate_batch(pair, [cfg], oversample=1, substeps=2, **kw)
+    assert _rel_rms(half["dte"][0], ref["dte"]) < error / 8
     assert _rel_rms(ours["housing_acceleration"][0], ref["housing_acceleration"]) < 3e-3
 
 

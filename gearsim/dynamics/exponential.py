@@ -285,8 +285,7 @@ def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, t
         offset += coef.size
     sep_arr = np.concatenate(blocks) if blocks else np.zeros(1)
 
-    per_step = np.array([1 if seps[b] is not None else
-                         _samples_per_step(pair, ops[b], pars[b], k_max, k_mean, P * h)
+    per_step = np.array([_samples_per_step(pair, ops[b], pars[b], k_max, k_mean, P * h)
                          for b in range(B)], dtype=np.int64)
     state_full = arr["state0"][:, :10]
     state0 = np.ascontiguousarray((state_full @ model.lift).T)  # (n, B), reduced coordinates
