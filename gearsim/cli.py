@@ -139,7 +139,7 @@ def _cmd_tvms(args) -> int:
         import matplotlib
         matplotlib.use("Agg")
     _write_outputs([("--csv", args.csv, result.to_csv),
-                    ("--plot", args.plot, lambda p: _close(result.plot_overview(p)))])
+                    ("--plot", args.plot, result.plot_overview)])
     if args.summary or not (args.csv or args.plot):
         print(json_text(result.summary()))
     return 0
@@ -189,7 +189,7 @@ def _cmd_simulate(args) -> int:
         import matplotlib
         matplotlib.use("Agg")
     _write_outputs([("--save", args.save, save),
-                    ("--plot", args.plot, lambda p: _close(result.plot(path=p)))])
+                    ("--plot", args.plot, result.plot)])
     if show_summary:
         f, a = amplitude_spectrum(result.housing_acceleration, result.sample_rate, zero_pad=4)
         peak_f, peak_a = find_peaks(f, a, [fm], tolerance=0.05 * fm)

@@ -155,12 +155,17 @@ class MeshStiffness:
         np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(names),
                    comments="", fmt="%.10g")
 
-    def plot(self, ax=None, *, pairs: bool | None = None, unit: str = "mesh", window=None):
-        """Plot the TVMS against pinion angle, shading where faulty teeth are in mesh.
+    def plot(self, path=None, *, ax=None, pairs: bool | None = None, unit: str = "mesh",
+             window=None):
+        """Plot the TVMS against pinion angle, shading where faulty teeth are in mesh
+        (:func:`gearsim.plotting.plot_tvms`; stiffness in 1e8 N/m).
 
         Parameters
         ----------
+        path : str or Path, optional
+            Image file to write (format from the suffix).
         ax : matplotlib Axes, optional
+            Axes to draw on (a new figure without it).
         pairs : bool, optional
             Also plot each pair slot's stiffness share; default when at most 40 mesh cycles are
             shown.
@@ -169,67 +174,24 @@ class MeshStiffness:
         window : (float, float), optional
             Range of the x axis to show, in ``unit``.
 
-        Returns the Axes.
+        Returns the path when given (the figure written and closed), else the Figure.
         """
         import matplotlib.pyplot as plt
 
+        from .plotting import _finish, plot_tvms
         if ax is None:
-            _, ax = plt.subplots(figsize=(8, 4))
-        x = np.degrees(self.angle) if unit == "deg" else self.angle / self.mesh_period_angle
-        sel = np.ones(x.size, dtype=bool) if window is None else (x >= window[0]) & (
-            x <= window[1])
-        cycles = np.ptp(self.angle[sel]) / self.mesh_period_angle if sel.any() else 0
-        if pairs is None:
-            pairs = cycles <= 40
-        xs = x[sel]
-        ax.plot(xs, self.stiffness[sel] / 1e8, color="k", lw=1.2 if pairs else 0.6,
-                label="mesh stiffness")
-        if pairs:
-            for j in range(self.in_contact.shape[1]):
-                kj = np.where(self.in_contact[sel, j], self.pair_stiffness[sel, j], np.nan)
-                ax.plot(xs, kj / 1e8, lw=0.8, ls="--", label=f"pair slot {j}")
-        colors = ("tab:red", "tab:purple", "tab:brown", "tab:olive", "tab:cyan", "tab:pink")
-        marked = sorted({(f.member, f.tooth) for f in self.faults})
-        for n, (member, tooth) in enumerate(marked):
-            teeth = self.pinion_tooth if member == "pinion" else self.gear_tooth
-            meshing = np.any(teeth[sel] == tooth, axis=1)
-            kinds = sorted({type(f).__name__.lower() for f in self.faults
-                            if (f.member, f.tooth) == (member, tooth)})
-            ax.fill_between(xs, 0, 1, where=meshing, transform=ax.get_xaxis_transform(),
-                            color=colors[n % len(colors)], alpha=0.2, lw=0,
-                            label=f"{member} tooth {tooth} ({'+'.join(kinds)}) in mesh")
-        ax.set_xlabel("pinion angle (deg)" if unit == "deg" else "mesh cycles")
-        ax.set_ylabel("stiffness (1e8 N/m)")
-        title = self.pair.name or "gear pair"
-        ax.set_title(f"{title}: TVMS, body={self.body}, hertz={self.hertz}")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="lower right", fontsize=7)
-        return ax
+            _, ax = plt.subplots(figsize=(9, 4))
+        plot_tvms(self, ax, pairs=pairs, unit=unit, window=window)
+        return _finish(ax.figure, path)
 
     def plot_overview(self, path=None):
-        """Full period on top and, with faults, a zoom on the mesh of the first faulty tooth.
+        """The whole curve as an envelope per mesh cycle, one mesh period, and with faults a
+        zoom on the first faulty tooth's passage (:func:`gearsim.plotting.plot_tvms_overview`).
 
-        Returns the Figure; writes it to ``path`` when given.
+        Returns the path when given (the figure written and closed), else the Figure.
         """
-        import matplotlib.pyplot as plt
-
-        if not self.faults:
-            fig, ax = plt.subplots(figsize=(8, 4))
-            self.plot(ax)
-        else:
-            fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(9, 7))
-            self.plot(ax0)
-            f = self.faults[0]
-            teeth = self.pinion_tooth if f.member == "pinion" else self.gear_tooth
-            idx = np.flatnonzero(np.any(teeth == f.tooth, axis=1))
-            cyc = self.angle / self.mesh_period_angle
-            centre = cyc[idx[0]] if idx.size else cyc[0]
-            self.plot(ax1, window=(centre - 2.0, centre + 4.0), pairs=True)
-            ax1.set_title(f"zoom: {f.member} tooth {f.tooth} in mesh")
-        fig.tight_layout()
-        if path is not None:
-            fig.savefig(path, dpi=120)
-        return fig
+        from .plotting import plot_tvms_overview
+        return plot_tvms_overview(self, path)
 
 
 def _pair_compliances_direct(pair: GearPair, position, body: str, nodes: int):

@@ -375,10 +375,8 @@ def test_result_outputs_and_plot(tmp_path, healthy):
     a = gearsim.preset("seed_dynamics").working_pressure_angle
     assert healthy.bearing_force[:, 0].mean() == pytest.approx(
         -healthy.mesh_force.mean() * math.cos(a), rel=1e-3)
-    fig = healthy.plot(path=tmp_path / "s.png")
+    assert healthy.plot(tmp_path / "s.png") == tmp_path / "s.png"
     assert (tmp_path / "s.png").stat().st_size > 1000
-    import matplotlib.pyplot as plt
-    plt.close(fig)
 
 
 def test_run_out_gives_shaft_order_content_on_a_healthy_pair(pair, healthy):

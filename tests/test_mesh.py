@@ -180,8 +180,7 @@ def test_components_and_outputs(tmp_path, validation_pair):
     assert np.allclose(data[:, 1], r.stiffness, rtol=1e-9)
     import matplotlib
     matplotlib.use("Agg")
-    ax = r.plot()
-    ax.figure.savefig(tmp_path / "k.png")
+    assert r.plot(tmp_path / "k.png") == tmp_path / "k.png"
     assert (tmp_path / "k.png").stat().st_size > 1000
 
 

@@ -59,29 +59,13 @@ class SimulationResult:
         from ..signals import amplitude_spectrum
         return amplitude_spectrum(getattr(self, signal), self.sample_rate, **kw)
 
-    def plot(self, signal: str = "housing_acceleration", max_frequency: float = 3000.0,
-             path=None):
-        """Time signal and its spectrum; returns the Figure (written to ``path`` if given)."""
-        import matplotlib.pyplot as plt
+    def plot(self, path=None, signal: str = "housing_acceleration",
+             zoom_frequency: float = 3000.0):
+        """The signal (whole record and five mesh periods) and its amplitude spectrum over the
+        full band and zoomed on 0-``zoom_frequency`` Hz
+        (:func:`gearsim.plotting.plot_vibration`).
 
-        y = getattr(self, signal)
-        f, amp = self.spectrum(signal)
-        fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(9, 6))
-        ax0.plot(self.time, y, lw=0.6)
-        ax0.set_xlabel("time (s)")
-        units = {"housing_acceleration": "m/s²", "mesh_force": "N", "dte": "m"}
-        ax0.set_ylabel(f"{signal.replace('_', ' ')} ({units.get(signal, 'SI')})")
-        fm = self.operating.shaft_frequency * self.pair.pinion.teeth
-        ax0.set_title(f"{self.pair.name or 'gear pair'}: {self.operating.speed_rpm:g} rpm, "
-                      f"{self.operating.load_torque:g} N·m, f_mesh = {fm:.1f} Hz")
-        ax0.grid(alpha=0.3)
-        sel = f <= max_frequency
-        ax1.plot(f[sel], amp[sel], lw=0.7)
-        ax1.set_xlabel("frequency (Hz)")
-        ax1.set_ylabel("amplitude")
-        ax1.set_yscale("log")
-        ax1.grid(alpha=0.3)
-        fig.tight_layout()
-        if path is not None:
-            fig.savefig(path, dpi=120)
-        return fig
+        Returns the path when given (the figure written and closed), else the Figure.
+        """
+        from ..plotting import plot_vibration
+        return plot_vibration(self, path, signal=signal, zoom_frequency=zoom_frequency)
