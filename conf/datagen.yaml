@@ -6,6 +6,7 @@ defaults:
   - scenario: default
   - operating: default
   - domain: broad
+  - override hydra/job_logging: stdout   # log lines on the console, no log file
   - _self_
 
 out: outputs/dataset.h5
@@ -34,7 +35,9 @@ body: improved
 
 hydra:
   run:
-    dir: outputs/hydra/datagen/${now:%Y-%m-%d_%H-%M-%S}
+    dir: .                 # nothing of Hydra's is written: no run folder, no log file
+  sweep:
+    dir: outputs/multirun/datagen/${now:%Y-%m-%d_%H-%M-%S}
   output_subdir: null
   job:
     chdir: false

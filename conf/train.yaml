@@ -20,8 +20,12 @@ targets:
   shifted_fault_type_accuracy: 0.90 # on it, and the CNN ahead of the feature baseline there
 output_dir: ${hydra:runtime.output_dir}
 
+# without output_dir=, a time-stamped folder of outputs/train/ (Hydra's run folder, which
+# follows output_dir= when one is given: train/__main__.py)
 hydra:
   run:
     dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: outputs/multirun/train/${now:%Y-%m-%d_%H-%M-%S}
   job:
     chdir: false

@@ -18,7 +18,6 @@ import json
 import math
 import os
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -29,18 +28,19 @@ from omegaconf import OmegaConf
 import gearsim
 from gearsim import ParameterError
 from gearsim._io import WriteError, check_free_space, describe_os_error
+from gearsim._compile import announce_compile
 from gearsim._validation import excerpt
 from gearsim.dynamics import simulate_batch
 
 from . import shards as _shards
+from .assemble import _signals_dataset
+from .assemble import assemble as _assemble
 from .config import validate
 from .h5output import H5Output
-from .records import (_assemble_reference_records, _windows, reference_table,
-                      simulate_cases, write_reference_records)
+from .records import _windows, reference_table, simulate_cases, write_reference_records
 from .sampling import build_pair, sample_instance
-from .schema import (CHANNEL_UNITS, CLASS_NAMES, FORMAT_NAME, SCHEMA_VERSION, DatasetError,
-                     check_dataset, create_dataset, dataset_format, describe_format,
-                     write_attributes_digest)
+from .schema import (FORMAT_NAME, DatasetError, check_dataset, create_dataset, dataset_format,
+                     describe_format)
 
 __all__ = ["run", "generate_shard", "compute_shard", "write_shard", "config_hash"]
 
@@ -62,16 +62,6 @@ def config_hash(cfg) -> str:
 _sha256 = _shards.sha256
 
 
-def _git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent, timeout=5)
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-# ------------------------------------------------------------------------- shards
 def _quantise(x, bits, headroom):
     full = headroom * np.max(np.abs(x)) if np.any(x) else 1.0
     step = 2 * full / 2 ** bits
@@ -181,26 +171,6 @@ def compute_shard(cfg, shard: int) -> dict:
         data["reference_signals"] = refs
         data["reference"] = reference_table(insts, indices)
     return data
-
-
-#: the storage of /signals, in shards and the final file alike: one window a chunk, byte
-#: shuffle, gzip level 4 and a Fletcher-32 checksum (datagen.schema.create_dataset). The
-#: workers compress; the assembly copies the compressed chunks as they are
-SIGNAL_STORAGE = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
-
-
-def _signals_dataset(f, shape, data=None, name="signals"):
-    """``/signals`` (or the windows ``name``) of ``shape`` (windows, channels, samples) with
-    :data:`SIGNAL_STORAGE`."""
-    return create_dataset(f, name, data, shape=shape, dtype=np.float32,
-                          chunks=(1, *shape[1:]), **SIGNAL_STORAGE)
-
-
-def _same_storage(a, b) -> bool:
-    """Whether two /signals datasets store their chunks alike (their bytes can be copied)."""
-    return (a.chunks == b.chunks and a.dtype == b.dtype and a.compression == b.compression
-            and a.compression_opts == b.compression_opts and a.shuffle == b.shuffle
-            and a.fletcher32 == b.fletcher32 and a.scaleoffset == b.scaleoffset)
 
 
 def shard_bytes(cfg, instances: int | None = None) -> int:
@@ -351,76 +321,6 @@ def map_shards_processes(cfg, todo, parts: Path, done) -> None:
             raise
 
 
-# ---------------------------------------------------------------------- assembly
-def _assemble(cfg, parts: Path, n_shards: int, out: Path):
-    """The final file from the shards, each checked again against its name (shard number,
-    config, instance ids) as it is copied; written whole or not at all."""
-    import h5py
-
-    W, S, C = cfg.windows_per_instance, cfg.window_samples, len(cfg.channels)
-    n_windows = cfg.n_instances * W
-    h = config_hash(cfg)
-    size = sum(_shards.shard_path(parts, s).stat().st_size for s in range(n_shards))
-    with H5Output(out, what="the dataset", expected_size=size) as output:
-        f = output.file
-        sig = _signals_dataset(f, (n_windows, C, S))
-        row, tables = 0, {}
-        label_parts = {k: [] for k in ("fault_type", "severity", "location", "split",
-                                       "instance_id")}
-        for shard in range(n_shards):
-            path = _shards.shard_path(parts, shard)
-            ids = _shards.expected_ids(cfg.n_instances, cfg.shard_size, shard)
-            with h5py.File(path, "r") as p:
-                held = p.attrs.get("shard")
-                if p.attrs.get("config_hash") != h or held is None or int(held) != shard:
-                    raise DatasetError(f"{path} holds shard {held} of the config "
-                                       f"{p.attrs.get('config_hash')}, not shard {shard} of "
-                                       f"{h}: run the same command again to regenerate it")
-                part = p["signals"]
-                if part.shape != (ids.size * W, C, S) or row + part.shape[0] > n_windows:
-                    raise DatasetError(f"{path} holds /signals of shape {part.shape}, "
-                                       f"expected ({ids.size * W}, {C}, {S})")
-                if not np.array_equal(p["instances/instance_id"][()], ids):
-                    raise DatasetError(f"{path} does not hold the instances {int(ids[0])} to "
-                                       f"{int(ids[-1])}: run the same command again to "
-                                       "regenerate it")
-                if _same_storage(part, sig):  # the compressed chunks, byte for byte
-                    for i in range(part.shape[0]):
-                        mask, chunk = part.id.read_direct_chunk((i, 0, 0))
-                        sig.id.write_direct_chunk((row + i, 0, 0), chunk, mask)
-                else:  # a shard stored otherwise (from an earlier version): recompressed
-                    sig[row:row + part.shape[0]] = part[()]
-                output.check()  # a full disk stops the copy here
-                row += part.shape[0]
-                for k in label_parts:
-                    label_parts[k].append(p[f"labels/{k}"][()])
-                for k in p["instances"]:
-                    tables.setdefault(k, []).append(p[f"instances/{k}"][()])
-        if row != n_windows:
-            raise DatasetError(f"assembled {row} windows, expected {n_windows}")
-        for k, v in label_parts.items():
-            d = create_dataset(f, f"labels/{k}", np.concatenate(v))
-            if k in CLASS_NAMES:
-                d.attrs["class_names"] = list(CLASS_NAMES[k])
-        for k, v in tables.items():
-            create_dataset(f, f"instances/{k}", np.concatenate(v))
-        _assemble_reference_records(f, cfg, parts, n_shards)
-        output.check()
-        f.attrs["format"] = FORMAT_NAME
-        f.attrs["schema_version"] = SCHEMA_VERSION
-        f.attrs["package_version"] = gearsim.__version__
-        f.attrs["git_commit"] = _git_commit()
-        f.attrs["config"] = OmegaConf.to_yaml(cfg)
-        f.attrs["config_hash"] = h
-        f.attrs["sample_rate"] = float(cfg.sample_rate)
-        f.attrs["channel_names"] = list(cfg.channels)
-        f.attrs["channel_units"] = [CHANNEL_UNITS[c] for c in cfg.channels]
-        f.attrs["domain"] = str(cfg.domain.name)
-        f.attrs["reference"] = bool(cfg.reference.record)
-        f.attrs["severity_definition"] = str(cfg.scenario.severity_definition)
-        write_attributes_digest(f)
-
-
 def _existing_hash(out: Path):
     import h5py
     try:
@@ -428,23 +328,6 @@ def _existing_hash(out: Path):
             return f.attrs.get("config_hash")
     except OSError:
         return None
-
-
-# --------------------------------------------------------------------------- run
-class _Progress:
-    def __init__(self, total, enabled):
-        self.total, self.enabled, self.done, self.t0 = total, enabled, 0, time.perf_counter()
-
-    def update(self, n):
-        self.done += n
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        rate = self.done / el if el > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else float("inf")
-        bar = "#" * int(30 * self.done / max(self.total, 1))
-        print(f"\r[{bar:<30}] {self.done}/{self.total} instances  {rate:.1f} inst/s  "
-              f"ETA {eta:.0f} s", end="", file=sys.stderr, flush=True)
 
 
 def _check_out(value) -> Path:
@@ -543,8 +426,17 @@ def run(cfg) -> dict:
     resumed = n_shards - len(todo)
     if resumed:
         print(f"resuming: {resumed} of {n_shards} shards already complete", file=sys.stderr)
-    progress = _Progress(cfg.n_instances, cfg.progress)
-    progress.update(resumed * cfg.shard_size if resumed else 0)
+    if cfg.executor != "dask":
+        announce_compile()  # before the first shard (or the forked workers' warm-up) compiles
+    # counted in this process as each shard completes, whichever process or Dask worker wrote
+    # it: the workers print nothing. No tqdm monitor thread: a process with other threads is
+    # not forked (_start_method), and the bar is refreshed at each shard anyway
+    from tqdm import tqdm
+    tqdm.monitor_interval = 0
+    progress = tqdm(total=cfg.n_instances, initial=min(resumed * cfg.shard_size,
+                                                       cfg.n_instances),
+                    unit="instance", desc=out.name, disable=not cfg.progress, file=sys.stderr,
+                    dynamic_ncols=True)
     t0 = time.perf_counter()
 
     def done(s):
@@ -559,7 +451,8 @@ def run(cfg) -> dict:
         return len(list(parts.glob("shard_*.sha256")))
 
     try:
-        map_shards(cfg, todo, parts, done)
+        with progress:
+            map_shards(cfg, todo, parts, done)
     except KeyboardInterrupt:
         print(f"\ninterrupted: {kept()} of {n_shards} shards complete; run the same command "
               "again to resume", file=sys.stderr)
@@ -598,8 +491,6 @@ def run(cfg) -> dict:
     generated = len(todo) * cfg.shard_size
     windows = min(generated, cfg.n_instances) * cfg.windows_per_instance
     rate = windows / wall if wall > 0 else float("nan")
-    if cfg.progress:
-        print(file=sys.stderr)
     how = f"{cfg.workers} workers" if cfg.executor == "processes" else "dask executor"
     print(f"wrote {out}: {cfg.n_instances * cfg.windows_per_instance} windows from "
           f"{cfg.n_instances} instances; {windows} windows generated in {wall:.1f} s "

@@ -80,7 +80,7 @@ def write_reference_records(f, data) -> None:
     ``/reference/signals`` with its columns (one window per instance); nothing without them."""
     if "reference_signals" not in data:
         return
-    from .generate import _signals_dataset
+    from .assemble import _signals_dataset
     from .schema import create_dataset
     _signals_dataset(f, data["twin_signals"].shape, data["twin_signals"], name="twin/signals")
     _signals_dataset(f, data["reference_signals"].shape, data["reference_signals"],
@@ -93,7 +93,7 @@ def _assemble_reference_records(f, cfg, parts: Path, n_shards: int) -> None:
     """Copy the shards' reference records into the final file ``f`` (after /signals)."""
     import h5py
 
-    from .generate import _same_storage, _signals_dataset
+    from .assemble import _same_storage, _signals_dataset
     from .schema import DatasetError, create_dataset
 
     if not cfg.reference.record:

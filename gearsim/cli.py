@@ -48,6 +48,22 @@ def load_faults(path):
     return faults_from_list(data)
 
 
+#: the sign and unit convention of ``--torque`` in every command
+TORQUE_HELP = ("pinion torque (N·m, > 0): the torque that drives the pinion, in its sense of "
+               "rotation; the gear carries it times z_gear / z_pinion")
+
+
+def _check_torque(value):
+    """``--torque``: a finite pinion torque above zero (the models have no back-flank contact,
+    so a reversed torque has no meaning here), or None."""
+    if value is None:
+        return None
+    if not (math.isfinite(value) and value > 0):
+        raise ParameterError(f"--torque must be a finite pinion torque > 0 N·m (it drives the "
+                             f"pinion; the model has no back-flank contact), got {value}")
+    return value
+
+
 def _check_output_paths(files=(), plot=None) -> None:
     """Output files whose folder exists and a plot whose format matplotlib writes: checked
     before the computation, so a typo costs no time and leaves no partial set of outputs."""
@@ -126,6 +142,7 @@ def _write_outputs(writers) -> None:
 
 def _cmd_tvms(args) -> int:
     _check_output_paths([("--csv", args.csv)], args.plot)
+    _check_torque(args.torque)
     pair = apply_overrides(preset(args.preset), args.set or [])
     _check_tvms_memory(pair, args)
     faults = _read_faults(args.faults)
@@ -157,7 +174,10 @@ def _cmd_simulate(args) -> int:
                              "archive; give a file name ending in .npz")
     pair = apply_overrides(preset(args.preset), args.set or [])
     faults = _read_faults(args.faults)
-    op = Operating(speed_rpm=args.rpm, load_torque=args.torque)
+    ratio = pair.gear.teeth / pair.pinion.teeth
+    pinion_torque = (_check_torque(args.torque) if args.torque is not None
+                     else SIMULATE_GEAR_TORQUE / ratio)
+    op = Operating(speed_rpm=args.rpm, load_torque=pinion_torque * ratio)
     fm = op.shaft_frequency * pair.pinion.teeth
     if (math.isfinite(args.duration) and math.isfinite(args.sample_rate)
             and args.duration > 0 and args.sample_rate > 0):
@@ -172,6 +192,8 @@ def _cmd_simulate(args) -> int:
             f"--duration must be >= {SUMMARY_MESH_PERIODS / fm:.4g} s ({SUMMARY_MESH_PERIODS} "
             f"mesh periods at {fm:.4g} Hz) for the summary's spectrum to resolve the mesh line, "
             f"got {args.duration}")
+    from ._compile import announce_compile
+    announce_compile()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = simulate(pair, operating=op, faults=faults, duration=args.duration,
@@ -208,6 +230,10 @@ def _close(fig) -> None:
     plt.close(fig)
 
 
+#: the load on the gear (N·m) that ``simulate`` runs at without ``--torque``: the thesis's
+#: operating point (Section 6, 1000 rpm and about 30 N·m; ``gearsim.presets.OPERATING_POINTS``)
+SIMULATE_GEAR_TORQUE = 30.0
+
 #: ``simulate --summary`` needs this many mesh periods for its spectrum to resolve the mesh
 #: line (a bin of fm / 40 with the 4-fold zero padding, inside the peak search's 5 %)
 SUMMARY_MESH_PERIODS = 10
@@ -236,11 +262,14 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_fem_check(args) -> int:
-    """FEM cross-check of the tooth + body compliance (issue 7; needs the [fem] extra)."""
+    """FEM cross-check of the tooth + body compliance (needs the [fem] extra)."""
     import time
 
     _check_output_paths([], args.plot)
     if args.report:
+        from pathlib import Path
+        if args.figures is None:
+            args.figures = str(Path(args.report).parent / "figures")
         _check_report_paths(args.report, args.figures, "--report")
     if not args.preset:
         if not args.report:
@@ -335,7 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--body", default="improved", choices=BODY_MODELS)
     t.add_argument("--hertz", default="constant", choices=HERTZ_LAWS)
     t.add_argument("--torque", type=float, default=None,
-                   help="pinion torque (N·m), needed by --hertz load_dependent")
+                   help=TORQUE_HELP + "; needed by --hertz load_dependent")
     t.add_argument("--set", action="append", metavar="MEMBER.FIELD=VALUE",
                    help="override a Gear field (member pinion, gear or both) or a pair field")
     t.add_argument("--faults", metavar="FILE.yaml",
@@ -354,7 +383,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--faults", metavar="FILE.yaml", help="YAML list of faults")
     d.add_argument("--set", action="append", metavar="MEMBER.FIELD=VALUE")
     d.add_argument("--rpm", type=float, default=1000.0, help="pinion speed (rpm)")
-    d.add_argument("--torque", type=float, default=30.0, help="load torque on the gear (N·m)")
+    d.add_argument("--torque", type=float, default=None,
+                   help=TORQUE_HELP + "; default: that of a 30 N·m load on the gear, the "
+                   "thesis's operating point")
     d.add_argument("--duration", type=float, default=1.0, help="recorded seconds")
     d.add_argument("--sample-rate", type=float, default=20_000.0, help="Hz")
     d.add_argument("--summary", action="store_true", help="print a JSON summary")
@@ -381,11 +412,14 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--plot", help="write the comparison plot to this image file")
     f.add_argument("--report", metavar="FILE.md",
                    help="run all studies (both presets, a cracked tooth) and write a report")
-    f.add_argument("--figures", default="docs/figures", help="figure folder of --report")
+    f.add_argument("--figures", default=None,
+                   help="figure folder of --report (default: figures/ beside the report)")
     f.set_defaults(func=_cmd_fem_check)
-    v = sub.add_parser("validate", help="regenerate docs/validation.md and its figures")
-    v.add_argument("--out", default="docs/validation.md")
-    v.add_argument("--figures", default="docs/figures")
+    v = sub.add_parser("validate", help="the validation report and its figures (into "
+                                        "outputs/validation/; make validation regenerates "
+                                        "docs/validation.md)")
+    v.add_argument("--out", default="outputs/validation/validation.md")
+    v.add_argument("--figures", default="outputs/validation/figures")
     v.set_defaults(func=_cmd_validate)
     return parser
 

@@ -1,7 +1,8 @@
 """Validation report: our stiffness next to the thesis's and ISO 6336-1's values.
 
-``python -m gearsim validate`` (or :func:`write_validation_report`) regenerates
-``docs/validation.md`` and its figures. Nothing here adjusts a model constant: the numbers are what
+``python -m gearsim validate`` (or :func:`write_validation_report`) writes the report and its
+figures (into ``outputs/validation/``; ``make validation`` regenerates ``docs/validation.md``
+and ``docs/figures/``). Nothing here adjusts a model constant: the numbers are what
 the models give with the constants documented in :mod:`gearsim.body`, :mod:`gearsim.tooth` and
 :mod:`gearsim.hertz`.
 """
@@ -9,6 +10,7 @@ the models give with the constants documented in :mod:`gearsim.body`, :mod:`gear
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,16 +24,33 @@ from .validation_healthy import healthy_comparison, healthy_sections
 __all__ = ["THESIS_HEALTHY", "healthy_comparison", "write_validation_report"]
 
 
-def write_validation_report(out="docs/validation.md", figures="docs/figures") -> Path:
-    """Write the validation report and its figures; return the report's path."""
+def write_validation_report(out="outputs/validation/validation.md",
+                            figures="outputs/validation/figures", progress: bool = True) -> Path:
+    """Write the validation report and its figures; return the report's path.
+
+    Parameters
+    ----------
+    out : str or Path
+        The report (Markdown); ``make validation`` writes ``docs/validation.md``.
+    figures : str or Path
+        Folder of its figures (PNG), linked from the report by relative paths.
+    progress : bool
+        A tqdm bar on stderr over the report's sections.
+    """
+    from tqdm import tqdm
+
     out, figures = Path(out), Path(figures)
     figures.mkdir(parents=True, exist_ok=True)
     out.parent.mkdir(parents=True, exist_ok=True)
     rel_fig = os.path.relpath(figures, out.parent)
-    lines = healthy_sections(figures, rel_fig)
-    lines += fault_sections(figures, rel_fig)
-    lines += dynamics_sections(figures, rel_fig)
-    lines += fem_section(figures, rel_fig)
+    sections = [("healthy pairs", healthy_sections), ("faults", fault_sections),
+                ("dynamics", dynamics_sections), ("FEM summary", fem_section)]
+    lines = []
+    with tqdm(sections, desc="validate", unit="section", disable=not progress,
+              file=sys.stderr) as bar:
+        for name, section in bar:
+            bar.set_postfix_str(name)
+            lines += section(figures, rel_fig)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")  # a report whole or none
     try:
         tmp.write_text("\n".join(lines))
@@ -129,7 +148,7 @@ def fault_sections(figures: Path, rel_fig: str) -> list[str]:
               f"two cracks against {loss_one:.2f} % with the crack on tooth 0 alone: adjacent "
               "cracks interact in double contact (thesis Section 3). The thesis's FEM comparison "
               "of this case cannot be repeated here (its FEM curve is not given as numbers); "
-              "see issue 7 for an open FEM check.", ""]
+              "the open FEM cross-check is in docs/fem.md.", ""]
 
     # crack position sweep (adjacent cracks, second crack moved up the flank)
     plt, fig, (ax,) = _new_axes()
@@ -301,8 +320,8 @@ def fault_sections(figures: Path, rel_fig: str) -> list[str]:
                      "contains the spall, so the two failure regions overlap and the spall "
                      "removes little that the crack had not already removed. With the spall "
                      "below the crack the regions are disjoint and both count. The thesis's "
-                     "statement may rest on a different crack boundary; the FEM check of issue 7 "
-                     "can decide.", ""]
+                     "statement may rest on a different crack boundary; an FEM model of a cracked "
+                     "and spalled tooth (docs/fem.md models cracks) can decide.", ""]
     return lines
 
 
@@ -456,8 +475,8 @@ def fem_section(figures: Path, rel_fig: str) -> list[str]:
               f"trochoidal fillets, boundary nodes within {d['outline_max_deviation_m']:.0e} m of "
               f"the closed forms; plane stress, bore clamped) against the analytical bending + "
               f"shear + axial + body compliance of one tooth, without Hertz, over {d['points']} "
-              f"contact positions. Full report, method and discussion: [fem.md]({d['report']}) "
-              f"(generated {d['generated']}). FEM checks: cantilever against Timoshenko's exact "
+              f"contact positions. Full report, method and discussion: [fem.md]({d['report']})"
+              f". FEM checks: cantilever against Timoshenko's exact "
               f"solution {d['cantilever_error']:+.1e}, discretisation error of the gear sweeps "
               f"{100 * (d['convergence_error'] or 0):.3f} %.", "",
               "| preset | body | mean abs (analytical - FEM)/FEM | max abs | range | coupling vs "

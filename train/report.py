@@ -272,16 +272,19 @@ def _plot_confusion(metrics: dict, path: Path, title: str):
     fig, axes = plt.subplots(1, len(TASKS), figsize=(5 * len(TASKS), 4.2))
     for ax, t in zip(axes, TASKS):
         cm = np.array(metrics[t]["confusion"])
-        ax.imshow(cm, cmap="Blues")
+        # cividis: readable with any colour vision; each count white on the dark half of
+        # the scale, black on the light half
+        ax.imshow(cm, cmap="cividis", vmin=0, vmax=max(int(cm.max()), 1))
         names = CLASS_NAMES[t]
         ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=7)
         ax.set_yticks(range(len(names)), names, fontsize=7)
         for i in range(cm.shape[0]):
             for j in range(cm.shape[1]):
-                ax.text(j, i, str(cm[i, j]), ha="center", va="center", fontsize=7)
+                ax.text(j, i, str(cm[i, j]), ha="center", va="center", fontsize=7,
+                        color="white" if cm[i, j] < 0.5 * cm.max() else "black")
         ax.set_title(f"{t}: acc {metrics[t]['accuracy']:.3f}", fontsize=9)
-        ax.set_xlabel("predicted")
-        ax.set_ylabel("true")
+        ax.set_xlabel("predicted class (windows)")
+        ax.set_ylabel("true class")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     _save_figure(fig, path)

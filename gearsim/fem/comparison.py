@@ -16,7 +16,7 @@ from .summary import crack_summary
 __all__ = ["contributions", "AGREEMENT"]
 
 AGREEMENT = 0.05
-"""The issue's requirement: FEM and the recommended analytical model within 5 %."""
+"""The requirement: FEM and the recommended analytical model within 5 %."""
 
 
 def _pct(x, digits=1):
@@ -166,8 +166,8 @@ def _crack_section(L, pair_d, healthy_d, cracked, healthy_v, crack_v, rel_fig):
 def _agreement_section(L, sweeps, crack_rows):
     b = RECOMMENDED_BODY
     L += [f"## 8. The requirement: tooth + body within {100 * AGREEMENT:g} % of `{b}`", "",
-          f"The issue asks the FEM's tooth + body compliance on the generated tooth to lie within "
-          f"{100 * AGREEMENT:g} % of the analytical model the docs recommend (`{b}`), for both "
+          "The requirement is for the FEM's tooth + body compliance on the generated tooth to "
+          f"lie within {100 * AGREEMENT:g} % of the analytical model the docs recommend (`{b}`), for both "
           "presets and a cracked tooth. Per gear, over every sweep position:", "",
           "| case | max abs | mean abs | positions within | holds |", "|---|---|---|---|---|"]
     verdict = {}

@@ -13,7 +13,7 @@ from .check import ToothSweep
 __all__ = ["sweep_summary", "crack_summary", "CRACK_BAND"]
 
 CRACK_BAND = 0.05
-"""The band (5 %, the issue's requirement) within which :func:`crack_summary` counts points."""
+"""The band (5 %, the requirement) within which :func:`crack_summary` counts points."""
 
 
 def _stats(rel):
