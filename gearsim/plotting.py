@@ -54,10 +54,11 @@ def mesh_cycle_envelope(result):
     Examples
     --------
     >>> import gearsim
-    >>> r = gearsim.mesh_stiffness(gearsim.preset("seed_validation"), points_per_mesh=20)
+    >>> r = gearsim.mesh_stiffness(gearsim.preset("seed_validation"), revolutions=1,
+    ...                            points_per_mesh=20)
     >>> cycle, k_max, k_min, k_mean = mesh_cycle_envelope(r)
-    >>> cycle.size == 40, bool(np.all(k_min <= k_mean) and np.all(k_mean <= k_max))
-    (True, True)
+    >>> cycle.size, bool(np.all(k_min <= k_mean) and np.all(k_mean <= k_max))
+    (40, True)
     """
     cycles = np.floor((result.angle - result.angle[0]) / result.mesh_period_angle
                       + 1e-9).astype(np.int64)

@@ -51,7 +51,16 @@ OPERATING_POINTS = {
 
 
 def preset(name: str) -> GearPair:
-    """Return the named gear pair (see the module docstring for the values and their sources)."""
+    """Return the named gear pair (see the module docstring for the values and their sources).
+
+    Examples
+    --------
+    >>> pair = preset("seed_dynamics")
+    >>> pair.pinion.teeth, pair.gear.teeth, round(pair.contact_ratio, 4)
+    (26, 31, 1.6408)
+    >>> round(360 / pair.pinion.teeth, 4) == round(math.degrees(pair.mesh_angle), 4)
+    True
+    """
     try:
         return PRESETS[name]()
     except (KeyError, TypeError):  # an unknown or an unhashable name

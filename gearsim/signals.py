@@ -69,6 +69,16 @@ def amplitude_spectrum(signal, sample_rate: float, window: str = "hann", zero_pa
     Returns
     -------
     frequency (Hz), amplitude (signal units), the latter of shape (..., n_freq).
+
+    Examples
+    --------
+    A sinusoid of 0.5 m/s² at 433 Hz, one second at 20 kHz:
+
+    >>> import numpy as np
+    >>> t = np.arange(20_000) / 20_000.0
+    >>> f, a = amplitude_spectrum(0.5 * np.sin(2 * np.pi * 433.0 * t), 20_000.0)
+    >>> float(f[a.argmax()]), round(float(a.max()), 6)
+    (433.0, 0.5)
     """
     x = np.asarray(signal, dtype=float)
     sample_rate = check_positive("sample_rate", sample_rate)

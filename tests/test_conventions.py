@@ -1,0 +1,104 @@
+"""What a user meets at the command line: the torque convention, default output folders under
+outputs/, a word before a numba compile, the end of a training run, and no stray files."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+import gearsim
+from gearsim.cli import build_parser, main
+
+
+def test_simulate_torque_is_the_pinions(capsys):
+    # the mean mesh force along the line of action carries the pinion torque: F = T_p / r_bp
+    pair = gearsim.preset("seed_dynamics")  # 26 / 31 teeth: the two torques differ
+    assert main(["simulate", "--preset", "seed_dynamics", "--torque", "20", "--duration",
+                 "0.05", "--summary"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["mean_mesh_force_n"] == pytest.approx(20.0 / pair.pinion.base_radius, rel=0.01)
+
+
+def test_simulate_default_load_is_30_nm_on_the_gear(capsys):
+    pair = gearsim.preset("seed_dynamics")
+    assert main(["simulate", "--preset", "seed_dynamics", "--duration", "0.05",
+                 "--summary"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["mean_mesh_force_n"] == pytest.approx(30.0 / pair.gear.base_radius, rel=0.01)
+
+
+def test_report_commands_write_under_outputs_by_default():
+    p = build_parser()
+    v = p.parse_args(["validate"])
+    assert v.out.startswith("outputs/") and v.figures.startswith("outputs/")
+    assert p.parse_args(["fem-check", "--report", "x/r.md"]).figures is None  # beside it
+
+
+def test_a_kernel_missing_from_numbas_cache_is_announced(tmp_path, monkeypatch):
+    pkg = tmp_path / "kpkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "_toy_kernel.py").write_text(textwrap.dedent("""
+        import numba as nb
+
+        @nb.njit(cache=True, inline="always")
+        def _inlined(x):
+            return 2.0 * x
+
+        @nb.njit(cache=True)
+        def twice(x):
+            return _inlined(x)
+    """))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from gearsim._compile import announce_compile, uncached_kernels
+    assert uncached_kernels("kpkg") == ["_toy_kernel.twice"]  # the inlined one has no cache
+    import io
+    stream = io.StringIO()
+    assert announce_compile("the toy", "kpkg", stream=stream)
+    assert stream.getvalue().startswith("compiling the toy with numba")
+    import kpkg._toy_kernel as k
+    assert k.twice(1.5) == 3.0  # compiled and cached next to the module
+    assert uncached_kernels("kpkg") == []
+    assert not announce_compile("the toy", "kpkg", stream=stream)
+
+
+def test_train_output_dir_is_hydras_run_folder():
+    from train.__main__ import _run_folder_follows_output_dir as follow
+    assert follow(["data.path=d.h5", "output_dir=o/t"]) == ["data.path=d.h5", "output_dir=o/t",
+                                                          "hydra.run.dir=o/t"]
+    for argv in (["data.path=d.h5"], ["output_dir=o", "hydra.run.dir=h"],
+                 ["-m", "output_dir=o", "seed=0,1"]):
+        assert follow(argv) == argv
+
+
+def test_train_ends_on_its_metrics_and_paths():
+    from train.__main__ import summary_lines
+    m = {"best_epoch": 3,
+         "test": {"fault_type": {"accuracy": 0.8125}, "severity": {"macro_f1": 0.5}},
+         "rig_shifted": {"fault_type": {"accuracy": 0.625}, "severity": {"macro_f1": 0.25}},
+         "baseline_fault_type_accuracy": {"test": 0.5}, "baseline_severity_macro_f1":
+         {"test": 0.375}}
+    lines = summary_lines(m, "outputs/run").splitlines()
+    assert lines == [
+        "test: fault type accuracy 0.812, severity macro-F1 0.500 (feature baseline 0.500 "
+        "and 0.375)",
+        "rig_shifted: fault type accuracy 0.625, severity macro-F1 0.250",
+        "outputs in outputs/run/: report outputs/run/report.md, metrics "
+        "outputs/run/metrics.json, checkpoint outputs/run/best.pt"]
+
+
+def test_datagen_writes_nothing_but_its_dataset(tmp_path):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    out = subprocess.run(
+        [sys.executable, "-m", "datagen", "out=data/d.h5", "n_instances=2", "shard_size=2",
+         "windows_per_instance=1", "window_samples=512", "record_duration=0.05",
+         "transient=0.01", "domain=clean"],
+        cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == [
+        "data", "data/d.h5"]
+    assert "instance" in out.stderr  # the tqdm bar
+    assert out.stdout.startswith("wrote data/d.h5: 2 windows from 2 instances")
