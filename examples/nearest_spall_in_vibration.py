@@ -131,7 +131,7 @@ def search(first, first_d, distance, template, ranges, gear, rng):
     edge kept) and ``FINE_ROUNDS`` random rounds with small steps.
 
     The vibration distance has a minimum every few tens of micrometres of an edge (the contact
-    crosses 50 um in less than a sample, docs/dataset.md), which random steps in the scaled
+    crosses 50 um in less than a sample, docs/studies/detectability.md), which random steps in the scaled
     parameters rarely hit; the scans step the edges at ``EDGE_STEP``."""
     best_u, best_d, trace = to_unit(first, ranges, gear), first_d, []
 

@@ -1,4 +1,4 @@
-"""How far apart are two spalls whose edges differ by a few micrometres? (docs/dataset.md)
+"""How far apart are two spalls whose edges differ by a few micrometres? (docs/studies/detectability.md)
 
 A spall on pinion tooth 3 of ``seed_dynamics`` (centre at 1.01 pitch radii, 1.6 mm along the
 flank, 5 mm wide, 0.5 mm deep; 1000 rpm, 30 N·m, no manufacturing errors) against copies with

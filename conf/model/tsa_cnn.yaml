@@ -26,16 +26,14 @@ residuals:                  # each branch's channels besides its average and res
 random_turn: true           # training: each average turned by a random angle (augmentation)
 factorised_fault_type: false  # true: the fault-type head is two detectors, crack and spall present
 eval_turns: 8               # evaluation: logits averaged over 8 equal turns of the averages (the
-                            # per-epoch validation uses one; docs/training.md, "Turned evaluation")
+                            # per-epoch validation uses one)
 inner:                      # its features are used, one copy per branch
   _target_: train.models.wdcnn.WDCNN
   first_kernel: 32
-  first_stride: 2           # 20 points per tooth mesh after it (4: 10); ahead in validation at
-                            # 79 of 80 epochs, about 1.6x the epoch time (docs/training.md)
+  first_stride: 2           # 20 points per tooth mesh after it (4: 10)
   width: 32
   blocks: 4
   dropout: 0.2
   standardise: false        # keeps the levels relative to the window's RMS
   global_pool: avgmax
-  padding: zeros            # or circular (the averages are periodic; measured level,
-                            # docs/training.md)
+  padding: zeros            # or circular (the averages are periodic)
