@@ -28,7 +28,7 @@ from omegaconf import OmegaConf
 import gearsim
 from gearsim import ParameterError
 from gearsim._io import WriteError, check_free_space, describe_os_error
-from gearsim._compile import announce_compile
+from gearsim._compile import announce_compiles
 from gearsim._validation import excerpt
 from gearsim.dynamics import simulate_batch
 
@@ -426,8 +426,7 @@ def run(cfg) -> dict:
     resumed = n_shards - len(todo)
     if resumed:
         print(f"resuming: {resumed} of {n_shards} shards already complete", file=sys.stderr)
-    if cfg.executor != "dask":
-        announce_compile()  # before the first shard (or the forked workers' warm-up) compiles
+    announce_compiles()  # a line if this process compiles a kernel (the forked workers' too)
     # counted in this process as each shard completes, whichever process or Dask worker wrote
     # it: the workers print nothing. No tqdm monitor thread: a process with other threads is
     # not forked (_start_method), and the bar is refreshed at each shard anyway

@@ -1,53 +1,70 @@
-"""A line on stderr before numba compiles a kernel its on-disk cache does not hold.
+"""A line on stderr when numba compiles one of the project's kernels.
 
-The dynamics kernel is compiled on its first call (about 30 to 60 s on a small machine) and
-cached next to its module (``cache=True``); a run that finds the cache loads it in a second. A
-user who starts a first simulation should not face that silence without a word.
+The dynamics kernels are compiled on their first call (30 to 60 s on a small machine) and cached
+next to their modules (``cache=True``); a run that finds the cache loads them in about a second
+and says nothing. numba announces a compilation (a cache miss) with its ``numba:compile`` event
+(:mod:`numba.core.event`); :func:`announce_compiles` listens to it, so whichever kernel a run
+needs, and only when it is compiled, the user reads why the run is silent.
 """
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
 import sys
+import time
 
-__all__ = ["uncached_kernels", "announce_compile"]
+__all__ = ["announce_compiles"]
 
-
-def _dispatchers(module):
-    import numba
-    kind = numba.core.registry.CPUDispatcher
-    # an inlined function is compiled into its callers and has no cache of its own
-    return [obj for obj in vars(module).values() if isinstance(obj, kind)
-            and obj.targetoptions.get("inline", "never") != "always"]
+_LISTENERS = {}
 
 
-def uncached_kernels(package: str = "gearsim.dynamics") -> list:
-    """Names of the numba kernels of ``package``'s kernel modules (``_*kernel*``) whose cache
-    index is missing or stale (its source stamp or numba version differ), i.e. that the next
-    call compiles. A cache that cannot be read counts as missing."""
-    pkg = importlib.import_module(package)
-    names = []
-    for info in pkgutil.iter_modules(pkg.__path__):
-        if not (info.name.startswith("_") and "kernel" in info.name):
-            continue
-        module = importlib.import_module(f"{package}.{info.name}")
-        for d in _dispatchers(module):
-            try:
-                cached = bool(d._cache._cache_file._load_index())
-            except Exception:  # numba's private cache API moved: say nothing rather than fail
-                cached = True
-            if not cached:
-                names.append(f"{info.name}.{d.py_func.__name__}")
-    return names
+def _listener_class():
+    from numba.core import event
+
+    class CompileAnnouncer(event.Listener):
+        """Prints one line before the first compilation of a function of the package (nested
+        compilations of its callees are part of it) and one when that one ends."""
+
+        def __init__(self, prefix, stream):
+            self.prefix, self.stream = prefix, stream
+            self.depth, self.t0, self.announced = 0, None, 0
+
+        def _ours(self, ev):
+            py_func = getattr(ev.data.get("dispatcher"), "py_func", None)
+            return getattr(py_func, "__module__", "").startswith(self.prefix)
+
+        def on_start(self, ev):
+            if not self._ours(ev):
+                return
+            if self.depth == 0:
+                self.t0 = time.perf_counter()
+                name = ev.data["dispatcher"].py_func.__qualname__
+                module = ev.data["dispatcher"].py_func.__module__
+                print(f"compiling {module}.{name} with numba (once: up to a minute; later "
+                      "runs load it from the cache)", file=self.stream or sys.stderr,
+                      flush=True)
+                self.announced += 1
+            self.depth += 1
+
+        def on_end(self, ev):
+            if not self._ours(ev):
+                return
+            self.depth -= 1
+            if self.depth == 0:
+                print(f"compiled in {time.perf_counter() - self.t0:.0f} s",
+                      file=self.stream or sys.stderr, flush=True)
+
+    return CompileAnnouncer
 
 
-def announce_compile(what: str = "the dynamics kernel", package: str = "gearsim.dynamics",
-                     stream=None) -> bool:
-    """Print ``compiling <what> ...`` on ``stream`` (stderr) when a kernel of ``package`` is
-    not in numba's cache; returns whether it printed."""
-    if not uncached_kernels(package):
-        return False
-    print(f"compiling {what} with numba (once: 30-60 s; later runs load it from the cache)",
-          file=stream or sys.stderr, flush=True)
-    return True
+def announce_compiles(prefix: str = "gearsim.", stream=None):
+    """From now on, print a line on ``stream`` (stderr) when numba compiles a function of a
+    module whose name starts with ``prefix`` (a cache miss), and one when it is done.
+
+    Idempotent per ``prefix``; returns the listener (``.announced`` counts the lines)."""
+    from numba.core import event
+
+    if prefix not in _LISTENERS:
+        listener = _listener_class()(prefix, stream)
+        event.register("numba:compile", listener)
+        _LISTENERS[prefix] = listener
+    return _LISTENERS[prefix]

@@ -192,8 +192,8 @@ def _cmd_simulate(args) -> int:
             f"--duration must be >= {SUMMARY_MESH_PERIODS / fm:.4g} s ({SUMMARY_MESH_PERIODS} "
             f"mesh periods at {fm:.4g} Hz) for the summary's spectrum to resolve the mesh line, "
             f"got {args.duration}")
-    from ._compile import announce_compile
-    announce_compile()
+    from ._compile import announce_compiles
+    announce_compiles()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = simulate(pair, operating=op, faults=faults, duration=args.duration,

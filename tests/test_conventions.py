@@ -37,32 +37,41 @@ def test_report_commands_write_under_outputs_by_default():
     assert p.parse_args(["fem-check", "--report", "x/r.md"]).figures is None  # beside it
 
 
-def test_a_kernel_missing_from_numbas_cache_is_announced(tmp_path, monkeypatch):
+def test_a_numba_compile_is_announced_and_a_loaded_kernel_is_not(tmp_path, monkeypatch):
     pkg = tmp_path / "kpkg"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
     (pkg / "_toy_kernel.py").write_text(textwrap.dedent("""
         import numba as nb
 
-        @nb.njit(cache=True, inline="always")
-        def _inlined(x):
+        @nb.njit(cache=True)
+        def _inner(x):
             return 2.0 * x
 
         @nb.njit(cache=True)
         def twice(x):
-            return _inlined(x)
+            return _inner(x)
     """))
     monkeypatch.syspath_prepend(str(tmp_path))
-    from gearsim._compile import announce_compile, uncached_kernels
-    assert uncached_kernels("kpkg") == ["_toy_kernel.twice"]  # the inlined one has no cache
     import io
+
+    from gearsim._compile import announce_compiles
     stream = io.StringIO()
-    assert announce_compile("the toy", "kpkg", stream=stream)
-    assert stream.getvalue().startswith("compiling the toy with numba")
+    listener = announce_compiles("kpkg.", stream=stream)
     import kpkg._toy_kernel as k
-    assert k.twice(1.5) == 3.0  # compiled and cached next to the module
-    assert uncached_kernels("kpkg") == []
-    assert not announce_compile("the toy", "kpkg", stream=stream)
+    assert k.twice(1.5) == 3.0
+    lines = stream.getvalue().splitlines()
+    assert listener.announced == 1  # the callee's compilation is part of the caller's
+    assert lines[0].startswith("compiling kpkg._toy_kernel.twice with numba")
+    assert lines[1].startswith("compiled in ") and len(lines) == 2
+    # another process finds both in the cache and compiles nothing
+    code = ("import sys, io; sys.path.insert(0, sys.argv[1]); from gearsim._compile import "
+            "announce_compiles; s = io.StringIO(); a = announce_compiles('kpkg.', stream=s); "
+            "import kpkg._toy_kernel as k; assert k.twice(2.0) == 4.0; print(a.announced)")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                         text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "0"
 
 
 def test_train_output_dir_is_hydras_run_folder():
