@@ -166,13 +166,9 @@ class MeshStiffness:
             Image file to write (format from the suffix).
         ax : matplotlib Axes, optional
             Axes to draw on (a new figure without it).
-        pairs : bool, optional
-            Also plot each pair slot's stiffness share; default when at most 40 mesh cycles are
-            shown.
-        unit : {"mesh", "deg"}
-            x axis in mesh cycles or pinion degrees.
-        window : (float, float), optional
-            Range of the x axis to show, in ``unit``.
+        pairs, unit, window
+            As :func:`gearsim.plotting.plot_tvms`: the pair slots' shares, the x axis in mesh
+            cycles (``"mesh"``) or pinion degrees (``"deg"``), and its range.
 
         Returns the path when given (the figure written and closed), else the Figure.
         """
