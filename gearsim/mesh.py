@@ -22,22 +22,18 @@ c mod z_g, so pinion tooth i meets the gear teeth i, i + z_p, ... (mod z_g).
 from __future__ import annotations
 
 import dataclasses
-import functools
-import math
 import warnings
 from typing import Sequence
 
 import numpy as np
 
-from ._chebyshev import barycentric_matrix, lobatto
 from ._validation import (ParameterError, ValidityWarning, check_choice, check_integer,
                           check_positive)
-from .body import BODY_MODELS, BODY_TOOTH_RATIO_LIMIT, body_model, range_warnings
+from .body import BODY_MODELS, body_model, range_warnings
 from .faults import Crack, FaultWarning, faults_from_list
 from .faulty_tooth import FaultyTooth, validate_fault
 from .geometry import GearPair
 from .hertz import HERTZ_LAWS, hertz_deflection, hertz_stiffness_constant
-from .tooth import tooth_compliance
 
 __all__ = ["BODY_MODELS", "MeshStiffness", "mesh_stiffness", "mesh_positions"]
 
@@ -69,220 +65,11 @@ def mesh_positions(pair: GearPair, angle):
     return {"cycle": cycle, "position": position, "in_contact": in_contact}
 
 
-@dataclasses.dataclass(frozen=True)
-class MeshStiffness:
-    """Result of :func:`mesh_stiffness`.
-
-    Attributes
-    ----------
-    pair : GearPair
-    angle : ndarray, shape (n,)
-        Pinion rotation angle (rad), 0 when pinion tooth 0 enters contact.
-    stiffness : ndarray, shape (n,)
-        Mesh stiffness along the line of action (N/m).
-    pair_stiffness : ndarray, shape (n, max_pairs)
-        Stiffness share of each pair, F_i / delta (N/m); sums to ``stiffness``; 0 out of contact.
-    load_sharing : ndarray, shape (n, max_pairs)
-        Load-sharing ratio F_i / F_total; 0 out of contact.
-    in_contact : ndarray of bool, shape (n, max_pairs)
-    contact_position : ndarray, shape (n, max_pairs)
-        Position of the contact point from T1 along the line of action (m), NaN out of contact.
-    pinion_tooth, gear_tooth : ndarray of int, shape (n, max_pairs)
-        Index of the teeth of each pair, -1 out of contact.
-    components : dict of ndarray, shape (n, max_pairs)
-        Compliances of each pair (m/N): ``hertz``, ``pinion_bending``, ``pinion_shear``,
-        ``pinion_axial``, ``pinion_body``, ``gear_*``; NaN out of contact. ``coupling`` has shape
-        (n, max_pairs, max_pairs), the body coupling compliance between pairs (0 for ``classic``).
-    body, hertz : str
-        The models used. ``torque`` is the pinion torque (N·m) for the load-dependent Hertz law.
-    faults : tuple
-        The faults (:class:`~gearsim.Crack`, :class:`~gearsim.Spall`) of the pair.
-    slices : int
-        Slices across the face width of the faulty teeth: the number asked for, or by default
-        that of the tooth pairs with a crack varying across the face (40; 1 if there is none).
-        By default only those pairs are sliced; other faulty pairs keep one slice.
-    """
-
-    pair: GearPair
-    angle: np.ndarray
-    stiffness: np.ndarray
-    pair_stiffness: np.ndarray
-    load_sharing: np.ndarray
-    in_contact: np.ndarray
-    contact_position: np.ndarray
-    pinion_tooth: np.ndarray
-    gear_tooth: np.ndarray
-    components: dict
-    body: str
-    hertz: str
-    torque: float | None = None
-    faults: tuple = ()
-    slices: int = 1
-
-    @property
-    def mesh_period_angle(self) -> float:
-        """Pinion rotation of one mesh cycle (rad)."""
-        return self.pair.mesh_angle
-
-    def pair_compliance(self) -> np.ndarray:
-        """Own compliance C_ii of each pair (m/N), NaN out of contact."""
-        return sum(self.components[c] for c in COMPONENTS)
-
-    def summary(self) -> dict:
-        """Key figures as plain floats (SI): k_max, k_min, k_mean (N/m), contact_ratio, ..."""
-        k = self.stiffness
-        return {
-            "k_max": float(np.max(k)),
-            "k_min": float(np.min(k)),
-            "k_mean": float(np.mean(k)),
-            "contact_ratio": float(self.pair.contact_ratio),
-            "body": self.body,
-            "hertz": self.hertz,
-            "points": int(k.size),
-            "pinion_revolutions": float((self.angle[-1] - self.angle[0] + (
-                self.angle[1] - self.angle[0] if k.size > 1 else 0.0)) / (2 * math.pi)),
-        }
-
-    def to_csv(self, path) -> None:
-        """Write angle (rad), stiffness (N/m), and per-pair stiffness, share and teeth to CSV."""
-        cols = [self.angle, self.stiffness]
-        names = ["angle_rad", "stiffness_N_per_m"]
-        for j in range(self.in_contact.shape[1]):
-            cols += [self.pair_stiffness[:, j], self.load_sharing[:, j],
-                     self.pinion_tooth[:, j], self.gear_tooth[:, j]]
-            names += [f"pair{j}_stiffness_N_per_m", f"pair{j}_load_share",
-                      f"pair{j}_pinion_tooth", f"pair{j}_gear_tooth"]
-        np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(names),
-                   comments="", fmt="%.10g")
-
-    def plot(self, path=None, *, ax=None, pairs: bool | None = None, unit: str = "mesh",
-             window=None):
-        """Plot the TVMS against pinion angle, shading where faulty teeth are in mesh
-        (:func:`gearsim.plotting.plot_tvms`; stiffness in 1e8 N/m).
-
-        Parameters
-        ----------
-        path : str or Path, optional
-            Image file to write (format from the suffix).
-        ax : matplotlib Axes, optional
-            Axes to draw on (a new figure without it).
-        pairs, unit, window
-            As :func:`gearsim.plotting.plot_tvms`: the pair slots' shares, the x axis in mesh
-            cycles (``"mesh"``) or pinion degrees (``"deg"``), and its range.
-
-        Returns the path when given (the figure written and closed), else the Figure.
-        """
-        import matplotlib.pyplot as plt
-
-        from .plotting import _finish, plot_tvms
-        if ax is None:
-            _, ax = plt.subplots(figsize=(9, 4))
-        plot_tvms(self, ax, pairs=pairs, unit=unit, window=window)
-        return _finish(ax.figure, path)
-
-    def plot_overview(self, path=None):
-        """The whole curve as an envelope per mesh cycle, one mesh period, and with faults a
-        zoom on the first faulty tooth's passage (:func:`gearsim.plotting.plot_tvms_overview`).
-
-        Returns the path when given (the figure written and closed), else the Figure.
-        """
-        from .plotting import plot_tvms_overview
-        return plot_tvms_overview(self, path)
+from .mesh_result import MeshStiffness  # noqa: E402 - the result, beside its function
 
 
-def _pair_compliances_direct(pair: GearPair, position, body: str, nodes: int):
-    """Own compliances of healthy pairs at line-of-action ``position`` (any shape), by
-    component, from the energy integrals."""
-    p, g = pair.pinion, pair.gear
-    roll_p = position / p.base_radius
-    roll_g = (pair.line_of_action_length - position) / g.base_radius
-    out = {"hertz": np.full(position.shape, 1.0 / hertz_stiffness_constant(pair))}
-    for name, member, roll in (("pinion", p, roll_p), ("gear", g, roll_g)):
-        tc = tooth_compliance(member, roll, nodes=nodes)
-        out[f"{name}_bending"] = tc.bending
-        out[f"{name}_shear"] = tc.shear
-        out[f"{name}_axial"] = tc.axial
-        out[f"{name}_torsion"] = np.zeros(position.shape)
-        out[f"{name}_body"] = _body_self(member, roll, body)
-        _check_body_ratio(member, name, body, out[f"{name}_body"],
-                          tc.bending + tc.shear + tc.axial)
-    return out, roll_p, roll_g
-
-
-def _check_body_ratio(member, name, body, body_c, tooth_c):
-    """Refuse a body compliance that is not positive or dwarfs the tooth's: the body fit is
-    then far outside its range and the stiffness meaningless."""
-    ratio = body_c / tooth_c
-    if np.all((body_c > 0) & (ratio <= BODY_TOOTH_RATIO_LIMIT)):
-        return
-    h_f = member.root_radius / member.bore_radius if member.bore_radius else math.inf
-    what = ("not positive" if np.any(body_c <= 0)
-            else f"{float(np.max(ratio)):.3g} times as compliant as its tooth")
-    raise ParameterError(
-        f"the {name}'s gear body ({body!r} model) is {what} at theta_f = "
-        f"{member.root_half_angle:.4g} rad ({member.teeth} teeth), h_f = r_f / r_int = "
-        f"{h_f:.3g}: the body fit is meaningless there (more than {BODY_TOOTH_RATIO_LIMIT:g} "
-        "times the tooth's compliance is refused; fit ranges in gearsim.body)")
-
-
-HEALTHY_TABLE_POINTS = 64
-"""Chebyshev-Lobatto points of the healthy pair compliances over the path of contact."""
-
-HEALTHY_TABLE_TOLERANCE = 1e-11
-"""Largest error of that interpolant (relative to each component's largest value), checked
-at the midpoints between its points when it is built; a pair whose compliances it does not
-reach is evaluated directly."""
-
-
-@functools.lru_cache(maxsize=32)
-def _healthy_table(pair: GearPair, body: str, nodes: int):
-    """Chebyshev interpolant of the healthy pair compliances over the path of contact, or None.
-
-    The compliances are smooth (analytic) functions of the contact position; the slice model
-    of a faulty pair calls for its healthy pairs and mates at a few dozen new positions each
-    time, and at those sizes the integrals cost their numpy calls, not their arithmetic. The
-    interpolant is checked against the integrals when it is built (``HEALTHY_TABLE_TOLERANCE``).
-    """
-    lo, hi = pair.start_of_contact, pair.end_of_contact
-    x, w = lobatto(HEALTHY_TABLE_POINTS)  # on [0, 1]
-    pos = lo + (hi - lo) * x
-    values, _, _ = _pair_compliances_direct(pair, pos, body, nodes)
-    names = [k for k in values if k != "hertz"]
-    table = (lo, hi, x, w, names, np.stack([values[k] for k in names]))
-    mid = 0.5 * (pos[1:] + pos[:-1])
-    exact, _, _ = _pair_compliances_direct(pair, mid, body, nodes)
-    approx = _interpolate_healthy(table, mid)
-    for k in names:
-        scale = np.max(np.abs(values[k]))
-        if scale > 0 and np.max(np.abs(approx[k] - exact[k])) > HEALTHY_TABLE_TOLERANCE * scale:
-            return None
-    return table
-
-
-def _interpolate_healthy(table, position):
-    """The components of ``table`` at ``position`` (1-D, inside its range), barycentric."""
-    lo, hi, x, w, names, vals = table
-    out = barycentric_matrix(x, w, (position - lo) / (hi - lo)) @ vals.T
-    return {k: out[:, j] for j, k in enumerate(names)}
-
-
-def _pair_compliances(pair: GearPair, position, body: str, nodes: int):
-    """Own compliances of healthy pairs at line-of-action ``position`` (any shape), by component:
-    from the checked interpolant of :func:`_healthy_table` on the path of contact, else from the
-    integrals."""
-    position = np.asarray(position, dtype=float)
-    table = _healthy_table(pair, body, nodes)
-    if table is None or np.any((position < table[0]) | (position > table[1])):
-        return _pair_compliances_direct(pair, position, body, nodes)
-    flat = _interpolate_healthy(table, position.ravel())
-    out = {"hertz": np.full(position.shape, 1.0 / hertz_stiffness_constant(pair))}
-    out.update({k: v.reshape(position.shape) for k, v in flat.items()})
-    return (out, position / pair.pinion.base_radius,
-            (pair.line_of_action_length - position) / pair.gear.base_radius)
-
-
-def _body_self(member, roll, body, root_factor=1.0):
-    return body_model(member, body).self_compliance(roll, root_factor=root_factor)
+# the healthy pairs' compliances, which the faulty pairs' build on
+from .pair_compliance import _body_self, _pair_compliances  # noqa: E402
 
 
 def _mapped_contact(source, contact, target) -> np.ndarray:

@@ -186,7 +186,7 @@ def test_components_and_outputs(tmp_path, validation_pair):
 
 @pytest.mark.parametrize("preset", ["seed_dynamics", "seed_validation"])
 def test_healthy_interpolant_equals_the_energy_integrals(preset):
-    from gearsim.mesh import _healthy_table, _pair_compliances, _pair_compliances_direct
+    from gearsim.pair_compliance import _healthy_table, _pair_compliances, _pair_compliances_direct
 
     pair = gearsim.preset(preset)
     assert _healthy_table(pair, "improved", 24) is not None
