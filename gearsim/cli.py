@@ -127,7 +127,7 @@ def _write_outputs(writers) -> None:
     partial file and is a one-line error naming the option. ``write`` gets a binary file
     object (:func:`gearsim._io.atomic_write`), or, for a figure, whose format matplotlib
     reads from the name, a temporary path with the same suffix
-    (:func:`~gearsim._io.atomic_path`)."""
+    (:func:`~gearsim._io.atomic_path`). Each file written is named on stderr."""
     from ._io import atomic_path, atomic_write
     for option, path, write in writers:
         if not path:
@@ -138,6 +138,7 @@ def _write_outputs(writers) -> None:
         else:
             with atomic_write(path, "wb", what=option) as fh:
                 write(fh)
+        print(f"wrote {path}", file=sys.stderr)  # stdout keeps the JSON summary alone
 
 
 def _cmd_tvms(args) -> int:
