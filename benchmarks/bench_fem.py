@@ -1,4 +1,4 @@
-"""Speed of the FEM cross-check (issue 7): one preset's sweep of 20 contact positions.
+"""Speed of the FEM cross-check: one preset's sweep of 20 contact positions.
 
 Prints figures in words and, as the last line, one JSON object. The target is one preset's sweep
 (both gears, converged mesh: element size module/20) in under 2 minutes on 2 cores. Each gear is

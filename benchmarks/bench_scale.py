@@ -1,4 +1,4 @@
-"""Dataset generation on the processes executor against the Dask executor (issue 8).
+"""Dataset generation on the processes executor against the Dask executor.
 
 Two workers each (the processes executor's pool, forked from the warmed-up main process on Linux
 and spawned elsewhere: the start method is printed; and a LocalCluster of two single-threaded

@@ -1,4 +1,4 @@
-"""Speed of the stiffness model: healthy (issue 2) and faulty (issue 3) TVMS.
+"""Speed of the stiffness model: healthy and faulty TVMS.
 
 Prints figures in words and, as the last line, one JSON object. Run on one core:
 ``OMP_NUM_THREADS=1 python benchmarks/bench_stiffness.py``.
@@ -44,7 +44,7 @@ def main():
     print(f"same with the load-dependent Hertz law at 30 N·m: median {med:.2f} ms")
     figures["healthy_target_ratio"] = round(20.0 / figures["healthy_revolution_ms"], 2)
 
-    # issue 3: four faulty pinion teeth (two cracks needing 40 slices, a spall, a crack+spall)
+    # four faulty pinion teeth (two cracks needing 40 slices, a spall, a crack+spall)
     r_p = pair.pinion.pitch_radius
     faults = [gearsim.Crack("pinion", 0, depth=1.5e-3, front="parabolic"),
               gearsim.Crack("pinion", 5, depth=1.0e-3, length=12e-3),

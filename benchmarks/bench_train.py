@@ -1,4 +1,4 @@
-"""Training and inference speed of the default classifier (issue 6), on CPU and, when present,
+"""Training and inference speed of the default classifier, on CPU and, when present,
 on a GPU, and of the order-tracked models (``order_residual_cnn`` on 4096-sample windows,
 ``tsa_cnn`` on 16384-sample ones, both with an encoder channel at 1000 rpm) on CPU, and of
 the report's feature baseline on the demo's 65536-sample windows. Prints figures in words and,

@@ -195,7 +195,7 @@ def test_fem_against_analytical_tooth_compliance(healthy_sweep):
 
 
 def test_five_percent_agreement_on_seed_validation():
-    """The issue's requirement, FEM and analytical tooth + body within 5 %, where it holds.
+    """The requirement, FEM and analytical tooth + body within 5 %, where it holds.
 
     On seed_validation (z = 40) the classic model lies within 5 % of the FEM at every position
     and the recommended (improved) model within 5 % on average; the improved model's largest

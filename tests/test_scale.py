@@ -1,4 +1,4 @@
-"""Scale-out (issue 8): the Dask executor of the generator, DDP training, the SLURM launcher."""
+"""Scale-out: the Dask executor of the generator, DDP training, the SLURM launcher."""
 
 import json
 import os
