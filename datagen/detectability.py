@@ -384,8 +384,8 @@ def plot(d: dict, path) -> None:
         k = (d["severity"] == sev) & finite
         ax.hist(np.log10(d["d_prime"][k]), bins=bins, alpha=0.5, label=f"severity {sev}")
     ax.axvline(np.log10(ORACLE_99), color="k", ls="--", label="d' = 4.65 (oracle error 1 %)")
-    ax.set_xlabel("log10 d' (matched filter against the healthy twin)")
-    ax.set_ylabel("faulty windows")
+    ax.set_xlabel("log10 d', matched filter against the healthy twin (-)")
+    ax.set_ylabel("faulty windows (count)")
     ax.legend()
     fig.tight_layout()
     try:

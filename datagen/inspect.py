@@ -101,6 +101,8 @@ def plot_examples(path, figure_path, info: dict | None = None):
             idx = np.flatnonzero(ft == c)
             ax0.set_title(f"{names[c]}: {idx.size} windows", fontsize=9)
             ax0.set_ylabel(f"{channel} ({unit})", fontsize=8)
+            ax0.set_xlabel("time (s)", fontsize=8)
+            ax1.set_xlabel("frequency (Hz)", fontsize=8)
             ax1.set_ylabel(f"amplitude ({unit})", fontsize=8)
             if idx.size == 0:
                 continue
@@ -110,8 +112,6 @@ def plot_examples(path, figure_path, info: dict | None = None):
             fr, a = amplitude_spectrum(x, fs, zero_pad=2)
             ax1.semilogy(fr, a, lw=0.5)
             ax1.set_xlim(0, fs / 2)
-        axes[-1, 0].set_xlabel("time (s)")
-        axes[-1, 1].set_xlabel("frequency (Hz)")
         fig.tight_layout()
     try:
         with atomic_write(figure_path, what="--plot") as fh:

@@ -196,12 +196,13 @@ def plot(d: dict, path) -> None:
     names = [n for n in d if n not in ("settings", "level-1 fault")]
     med = [float(np.median(d[n]["relative_rms"])) for n in names]
     fig, ax = plt.subplots(figsize=(10, 0.45 * len(names) + 1.5))
-    ax.barh(names, med, color="tab:blue")
+    ax.barh(names, med, color="tab:blue", label="part drawn alone (median)")
     ax.axvline(float(np.median(d["level-1 fault"]["relative_rms"])), color="tab:red", ls="--",
                label="level-1 fault (median)")
     ax.set_xscale("log")
     ax.set_xlabel("relative RMS change of the housing acceleration (-)")
-    ax.legend()
+    ax.set_ylabel("randomised part")
+    ax.legend(loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -182,7 +182,7 @@ def fault_sections(figures: Path, rel_fig: str) -> list[str]:
         win = (x > -1) & (x < 5)
         ax.plot(x[win], healthy_rev.stiffness[win] / 1e8, "k", lw=0.8, label="healthy")
         ax.plot(x[win], r.stiffness[win] / 1e8, lw=1.2, label=f"pinion tooth 0 + gear tooth {k}")
-        ax.set_ylabel("1e8 N/m")
+        ax.set_ylabel("mesh stiffness (1e8 N/m)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         # contact state of each pair: H/C for pinion and gear tooth; duration of each combination
@@ -416,12 +416,13 @@ def dynamics_sections(figures: Path, rel_fig: str) -> list[str]:
     for (name, r), (ax0, ax1) in zip(results.items(), axes):
         sel = r.time < 0.25
         ax0.plot(r.time[sel], r.housing_acceleration[sel], lw=0.5)
-        ax0.set_ylabel("m/s²", fontsize=7)
+        ax0.set_ylabel("acceleration (m/s²)", fontsize=7)
         ax0.set_title(name, fontsize=8)
         ff, aa = amplitude_spectrum(r.housing_acceleration, r.sample_rate, zero_pad=2)
         m = (ff > 300) & (ff < 560)
         ax1.semilogy(ff[m], aa[m], lw=0.6)
         ax1.set_title("spectrum around the mesh frequency", fontsize=8)
+        ax1.set_ylabel("amplitude (m/s²)", fontsize=7)
     axes[-1, 0].set_xlabel("time (s)")
     axes[-1, 1].set_xlabel("frequency (Hz)")
     fig.tight_layout()

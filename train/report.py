@@ -301,8 +301,8 @@ def _plot_by_snr(by_snr: dict, path: Path, title: str):
         if rows:
             ax.plot([0.5 * sum(r["snr_db"]) for r in rows],
                     [r["fault_type_accuracy"] for r in rows], "o-", label=f"severity {sev}")
-    ax.set_xlabel("SNR of the record (dB), band centre")
-    ax.set_ylabel("fault-type accuracy")
+    ax.set_xlabel("SNR of the record, band centre (dB)")
+    ax.set_ylabel("fault-type accuracy (fraction of windows)")
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

@@ -184,8 +184,8 @@ def plot_convergence(studies, path=None, title="mesh convergence", positions=5):
         for j in sel:
             ax.loglog(hh, err[:, j], marks[i % 4] + ("-" if i == 0 else "--"), ms=4,
                       label=f"{label}, s = {conv['position'][j] * 1e3:.2f} mm")
-    ax.set_xlabel("h / module")
-    ax.set_ylabel("|FEM / Richardson - 1|")
+    ax.set_xlabel("element size h / module (-)")
+    ax.set_ylabel("|FEM / Richardson - 1| (-)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=6, ncol=2)
     ax.set_title(title)
