@@ -111,3 +111,31 @@ def test_datagen_writes_nothing_but_its_dataset(tmp_path):
         "data", "data/d.h5"]
     assert "instance" in out.stderr  # the tqdm bar
     assert out.stdout.startswith("wrote data/d.h5: 2 windows from 2 instances")
+
+
+@pytest.mark.parametrize("name", ["datagen", "train", "evaluate", "predict"])
+def test_hydra_writes_under_outputs_or_nowhere(name):
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    import datagen.config
+    import train.config
+    datagen.config.register()
+    train.config.register()
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        cfg = compose(config_name=name, return_hydra_config=True,
+                      overrides=["checkpoint=x.pt", "data.path=x.h5"] if name == "evaluate"
+                      else [])
+    h = cfg.hydra
+    run_dir = OmegaConf.to_container(h.run, resolve=False)["dir"]
+    # no folder of Hydra's beside the code: its run folder is "." only where it writes nothing
+    if run_dir == ".":
+        assert h.output_subdir is None
+        assert "file" not in (h.job_logging.get("handlers") or {})
+    else:
+        assert run_dir.startswith("outputs/")
+    sweep = OmegaConf.to_container(h.sweep, resolve=False)["dir"]
+    assert sweep.startswith("outputs/") or name in ("evaluate", "predict")
