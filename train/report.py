@@ -272,16 +272,19 @@ def _plot_confusion(metrics: dict, path: Path, title: str):
     fig, axes = plt.subplots(1, len(TASKS), figsize=(5 * len(TASKS), 4.2))
     for ax, t in zip(axes, TASKS):
         cm = np.array(metrics[t]["confusion"])
-        ax.imshow(cm, cmap="Blues")
+        # cividis: readable with any colour vision; each count white on the dark half of
+        # the scale, black on the light half
+        ax.imshow(cm, cmap="cividis", vmin=0, vmax=max(int(cm.max()), 1))
         names = CLASS_NAMES[t]
         ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=7)
         ax.set_yticks(range(len(names)), names, fontsize=7)
         for i in range(cm.shape[0]):
             for j in range(cm.shape[1]):
-                ax.text(j, i, str(cm[i, j]), ha="center", va="center", fontsize=7)
+                ax.text(j, i, str(cm[i, j]), ha="center", va="center", fontsize=7,
+                        color="white" if cm[i, j] < 0.5 * cm.max() else "black")
         ax.set_title(f"{t}: acc {metrics[t]['accuracy']:.3f}", fontsize=9)
-        ax.set_xlabel("predicted")
-        ax.set_ylabel("true")
+        ax.set_xlabel("predicted class (windows)")
+        ax.set_ylabel("true class")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     _save_figure(fig, path)
@@ -298,8 +301,8 @@ def _plot_by_snr(by_snr: dict, path: Path, title: str):
         if rows:
             ax.plot([0.5 * sum(r["snr_db"]) for r in rows],
                     [r["fault_type_accuracy"] for r in rows], "o-", label=f"severity {sev}")
-    ax.set_xlabel("SNR of the record (dB), band centre")
-    ax.set_ylabel("fault-type accuracy")
+    ax.set_xlabel("SNR of the record, band centre (dB)")
+    ax.set_ylabel("fault-type accuracy (fraction of windows)")
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
