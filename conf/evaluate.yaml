@@ -6,6 +6,9 @@ data:
   split: auto   # the test split of the checkpoint's own training data, all of any other
 out_dir: null      # a directory: confusion matrices as figures, predictions CSV, metrics JSON
 device: auto       # cuda when present, else cpu; or cpu, cuda, cuda:N
+reference: auto    # diagnose against each instance's healthy reference record (/reference):
+                   # true, false, or auto (where the checkpoint was trained with them and the
+                   # dataset holds them)
 eval_turns: null   # tsa_cnn: logits averaged over this many equal turns of the averages
                    # (null: the checkpoint's own model.eval_turns)
 defaults:

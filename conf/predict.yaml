@@ -1,9 +1,10 @@
-# python -m train.predict checkpoint=PATH input=FILE sample_rate=HZ rpm=RPM [out=FILE.csv]
+# python -m train.predict checkpoint=PATH input=FILE sample_rate=HZ rpm=RPM [reference=FILE] [out=FILE.csv]
 checkpoint: ???
 input: ???
 sample_rate: ???
 rpm: null
 variable: null          # MATLAB variable name (needed when the file holds several arrays)
+reference: null         # a recording of the same machine healthy (model=tooth_cnn compares)
 out: null               # a CSV file for every window's predictions and probabilities
 eval_turns: null        # tsa_cnn: logits averaged over this many turns (null: the checkpoint's)
 defaults:

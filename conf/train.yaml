@@ -13,11 +13,19 @@ seed: 0
 baseline: true
 # the quality targets of the project, set against the results in report.md (not
 # thresholds of any test); null: no such section
+# (the reference_* ones with the reference records, data.reference=true; the CNN must stay
+# ahead of the feature baseline on every set)
 targets:
-  fault_type_accuracy: 0.99         # on the test split
-  severity_macro_f1: 0.90           # on the test split
+  fault_type_accuracy: 0.95         # on the test split
+  severity_macro_f1: 0.85           # on the test split
+  reference_fault_type_accuracy: 0.99
+  reference_severity_macro_f1: 0.90
   shifted_set: rig_shifted          # the data.extra_eval set (file stem) of the shifted domain
-  shifted_fault_type_accuracy: 0.90 # on it, and the CNN ahead of the feature baseline there
+  shifted_fault_type_accuracy: 0.85
+  shifted_reference_fault_type_accuracy: 0.95
+  heldout_set: rig_heldout          # the data.extra_eval set (file stem) of the held-out domain
+  heldout_fault_type_accuracy: 0.85
+  heldout_reference_fault_type_accuracy: 0.95
 output_dir: ${hydra:runtime.output_dir}
 
 hydra:

@@ -30,7 +30,9 @@ def test_an_ensemble_is_evaluated_on_its_mean_probabilities(trained, dataset, tm
     for c in (trained, other):
         model, ck = load_checkpoint(c)
         ds = GearWindows(dataset, split_indices(dataset, "test"), ck["mean"], ck["std"])
-        _, p, truth = _predict(model, _loader(ds, 64, False, 0, 0), torch.device("cpu"))
+        # the members' calibrated probabilities (their temperatures from the validation split)
+        _, p, truth = _predict(model, _loader(ds, 64, False, 0, 0), torch.device("cpu"),
+                               ck["temperature"])
         probs.append(p)
     for t in TASKS:
         expected = np.argmax(probs[0][t] + probs[1][t], axis=1)

@@ -136,27 +136,37 @@ def _average_indicators(v, angle, sample_rate, pinion_teeth, gear_teeth) -> list
     return out
 
 
-def _features_of(path, idx, teeth):
+def _features_of(path, idx, teeth, reference=False):
     import h5py
 
     info = check_dataset(path)
     with h5py.File(path, "r") as f:
         sig = f["signals"]
-        return np.array([indicator_features(read_window(sig, int(i), path), info["channels"],
-                                            info["sample_rate"], teeth) for i in idx])
+        x = np.array([indicator_features(read_window(sig, int(i), path), info["channels"],
+                                         info["sample_rate"], teeth) for i in idx])
+        if not reference:
+            return x
+        from .data import reference_rows
+        ref = f["reference/signals"]
+        rows = reference_rows(path, idx)
+        r = np.array([indicator_features(read_window(ref, int(j), path), info["channels"],
+                                         info["sample_rate"], teeth) for j in rows])
+    return np.concatenate([x, r, x - r], axis=1)
 
 
-def _features(path, idx, teeth, workers=None):
-    """:func:`indicator_features` of the windows ``idx`` of ``path``, in chunks over a pool of
-    ``workers`` processes (default: the cores this process may use); in this process for one
-    worker or one chunk. Spawned, not forked: the caller may hold torch's thread pools."""
+def _features(path, idx, teeth, workers=None, reference=False):
+    """:func:`indicator_features` of the windows ``idx`` of ``path`` (with ``reference``,
+    those of the window, of its instance's reference record and their difference), in chunks
+    over a pool of ``workers`` processes (default: the cores this process may use); in this
+    process for one worker or one chunk. Spawned, not forked: the caller may hold torch's
+    thread pools."""
     idx = np.asarray(idx)
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
             os.cpu_count() or 1)
     chunks = [idx[i:i + CHUNK_WINDOWS] for i in range(0, idx.size, CHUNK_WINDOWS)]
     if workers <= 1 or len(chunks) <= 1:
-        return _features_of(path, idx, teeth)
+        return _features_of(path, idx, teeth, reference)
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -164,7 +174,7 @@ def _features(path, idx, teeth, workers=None):
                                mp_context=multiprocessing.get_context("spawn"))
     try:
         parts = list(pool.map(_features_of, [path] * len(chunks), chunks,
-                              [teeth] * len(chunks)))
+                              [teeth] * len(chunks), [reference] * len(chunks)))
     except BaseException:
         pool.shutdown(wait=True, cancel_futures=True)   # a failed chunk: the rest not run
         raise
@@ -172,9 +182,12 @@ def _features(path, idx, teeth, workers=None):
     return np.concatenate(parts)
 
 
-def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=1) -> dict:
+def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=1,
+                 reference=False) -> dict:
     """Train the two forests on ``path_train``'s training split (or on ``train_idx``) and score
-    them on ``splits_eval`` ({name: (path, split)}).
+    them on ``splits_eval`` ({name: (path, split)}); with ``reference``, on the features of
+    each window, of its instance's reference record (the same machine healthy at another
+    operating point) and their difference (every dataset must hold reference records).
 
     Returns ``{"fault_type_accuracy": {name: float}, "severity_macro_f1": {name: float},
     "features": [names], "synchronous_averages": bool, "windows_without_averages": {"train"
@@ -192,7 +205,7 @@ def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=1) -> di
     info = check_dataset(path_train)
     teeth = pair_teeth(path_train) if ANGLE_CHANNEL in info["channels"] else None
     tr = split_indices(path_train, "train") if train_idx is None else train_idx
-    features = _features(path_train, tr, teeth, workers)
+    features = _features(path_train, tr, teeth, workers, reference)
     with h5py.File(path_train, "r") as f:
         labels = {t: f[f"labels/{t}"][()][tr] for t in ("fault_type", "severity")}
     forests = {}
@@ -200,6 +213,8 @@ def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=1) -> di
         forests[task] = RandomForestClassifier(n_estimators=200, random_state=seed, n_jobs=-1)
         forests[task].fit(features, y)
     names = feature_names(info["channels"], teeth)
+    if reference:
+        names = names + [f"reference.{n}" for n in names] + [f"difference.{n}" for n in names]
     averaged = np.array([".pinion." in n or ".gear." in n for n in names])
 
     def without_averages(x):  # windows whose averages all read 0 (too short, stalled encoder)
@@ -210,7 +225,7 @@ def run_baseline(path_train, splits_eval, seed, train_idx=None, workers=1) -> di
            "windows_without_averages": {"train": without_averages(features)}}
     for name, (path, split) in splits_eval.items():
         idx = split_indices(path, split)
-        x = _features(path, idx, teeth, workers)
+        x = _features(path, idx, teeth, workers, reference)
         out["windows_without_averages"][name] = without_averages(x)
         with h5py.File(path, "r") as f:
             truth = {t: f[f"labels/{t}"][()][idx] for t in labels}

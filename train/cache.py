@@ -29,7 +29,10 @@ from gearsim import ParameterError
 
 from .data import GearWindows
 
-__all__ = ["CachedFrontEnd", "supports_cache"]
+__all__ = ["CachedFrontEnd", "supports_cache", "REFERENCE_NOISE"]
+
+#: the stream word of a reference record's noise records and draws (beside the record's)
+REFERENCE_NOISE = 0x4EF
 
 
 def supports_cache(model) -> bool:
@@ -56,6 +59,11 @@ class CachedFrontEnd(Dataset):
         Windows per front-end batch while building the cache.
     device : torch.device
         Where the front end runs; the cache is kept in host memory.
+
+    Where ``windows`` carries reference records (``GearWindows(reference=True)``), their
+    front ends are cached too, with noise records and per-epoch draws of their own, and each
+    item's averages hold ``ref_pinion``, ``ref_gear`` and ``has_reference`` beside the
+    record's.
     """
 
     def __init__(self, model, windows: GearWindows, augment=None, seed=0, realisations=4,
@@ -75,18 +83,32 @@ class CachedFrontEnd(Dataset):
         self.labels = windows.labels
         self.epoch = 0
         free = np.flatnonzero(~windows.fixed)
-        n = len(windows)
         t0 = time.perf_counter()
+        self.parts, self.mean_square = self._build(model, windows.window, len(windows), free,
+                                                   batch_size, device, 0)
+        self.reference = bool(getattr(windows, "reference", False))
+        self.ref_parts = self.ref_mean_square = None
+        if self.reference:
+            self.ref_parts, self.ref_mean_square = self._build(
+                model, windows.reference_window, len(windows), free, batch_size, device,
+                REFERENCE_NOISE)
+        self.build_seconds = time.perf_counter() - t0
+        self.nbytes = sum(v.nbytes for v in self.parts.values()) + sum(
+            v.nbytes for v in (self.ref_parts or {}).values())
+
+    def _build(self, model, window, n, free, batch_size, device, stream):
+        """The front end's parts of the ``n`` windows ``window(i)`` (numpy, normalised) and
+        their vibration channels' mean squares, with the noise records of ``stream``."""
         parts, mean_square = None, np.zeros((n, free.size))
         model_was_training = model.training
         model.eval()
         with torch.no_grad():
             for start in range(0, n, batch_size):
                 idx = range(start, min(start + batch_size, n))
-                x = torch.stack([windows[i][0] for i in idx])
+                x = torch.from_numpy(np.stack([window(i) for i in idx]))
                 mean_square[start:start + len(idx)] = x[:, free].double().pow(2).mean(-1).numpy()
-                noise = (torch.from_numpy(np.stack([self.noise(i, x.shape[-1], free.size)
-                                                    for i in idx]))
+                noise = (torch.from_numpy(np.stack([self.noise(i, x.shape[-1], free.size,
+                                                               stream) for i in idx]))
                          if self.realisations else None)
                 out = model.front_end(x.to(device),
                                       None if noise is None else noise.to(device))
@@ -96,28 +118,29 @@ class CachedFrontEnd(Dataset):
                 for k, v in out.items():
                     parts[k][start:start + len(idx)] = v.cpu().numpy()
         model.train(model_was_training)
-        self.parts = parts
-        self.mean_square = mean_square
-        self.build_seconds = time.perf_counter() - t0
-        self.nbytes = sum(v.nbytes for v in parts.values())
+        return parts, mean_square
 
-    def noise(self, i, samples, channels):
-        """The unit white-noise records (realisations, channels, samples) of window ``i``."""
-        rng = np.random.default_rng([self.seed, 104729, int(i)])
+    def noise(self, i, samples, channels, stream=0):
+        """The unit white-noise records (realisations, channels, samples) of window ``i`` (of
+        its reference record for ``stream`` :data:`REFERENCE_NOISE`)."""
+        rng = np.random.default_rng([self.seed, 104729, int(i)] + ([stream] if stream else []))
         return rng.standard_normal((self.realisations, channels, samples)).astype(np.float32)
 
-    def draw(self, i):
-        """(gain, sigma per channel, realisation, sign) of window ``i`` in this epoch."""
+    def draw(self, i, reference=False):
+        """(gain, sigma per channel, realisation, sign) of window ``i`` (its reference record's
+        with ``reference``) in this epoch."""
+        mean_square = self.ref_mean_square if reference else self.mean_square
         if not self.augment:
-            return 1.0, np.zeros(self.mean_square.shape[1]), 1, 1.0
-        rng = np.random.default_rng([self.seed, self.epoch, int(i)])
+            return 1.0, np.zeros(mean_square.shape[1]), 1, 1.0
+        rng = np.random.default_rng([self.seed, self.epoch, int(i)]
+                                    + ([REFERENCE_NOISE] if reference else []))
         gain = 1.0 + rng.uniform(-1, 1) * self.augment["gain"] if self.augment.get("gain") else 1.0
         fixed = float(self.augment.get("noise") or 0.0)
-        var = np.full(self.mean_square.shape[1], fixed ** 2)
+        var = np.full(mean_square.shape[1], fixed ** 2)
         if self.augment.get("snr_db") is not None:
             lo, hi = (float(v) for v in self.augment["snr_db"])
             # the level relative to the window as augmented so far (gain, fixed noise)
-            var = var + (gain ** 2 * self.mean_square[i] + fixed ** 2) / 10 ** (
+            var = var + (gain ** 2 * mean_square[i] + fixed ** 2) / 10 ** (
                 rng.uniform(lo, hi) / 10)
         if not self.realisations:
             return gain, np.zeros_like(var), 1, 1.0
@@ -135,9 +158,16 @@ class CachedFrontEnd(Dataset):
         """Items ``(averages, labels)`` of a batch at once (the DataLoader's batched fetch),
         the augmentation combined in one vectorised call."""
         idx = np.asarray(indices, dtype=np.int64)
-        draws = [self.draw(int(i)) for i in idx]
-        gain, sigma, k, sign = (np.array([d[j] for d in draws]) for j in range(4))
-        sel = {key: torch.from_numpy(v[idx]) for key, v in self.parts.items()}
-        x = self._combine(sel, gain, sigma, k, sign)
+        x = self._combined(idx, self.parts, False)
+        if self.reference:
+            ref = self._combined(idx, self.ref_parts, True)
+            x = {**x, "ref_pinion": ref["pinion"], "ref_gear": ref["gear"],
+                 "has_reference": torch.ones(idx.size, dtype=torch.bool)}
         return [({s: v[j] for s, v in x.items()}, {t: v[i] for t, v in self.labels.items()})
                 for j, i in enumerate(idx)]
+
+    def _combined(self, idx, parts, reference):
+        draws = [self.draw(int(i), reference) for i in idx]
+        gain, sigma, k, sign = (np.array([d[j] for d in draws]) for j in range(4))
+        sel = {key: torch.from_numpy(v[idx]) for key, v in parts.items()}
+        return self._combine(sel, gain, sigma, k, sign)

@@ -67,8 +67,10 @@ def _check_training_config(cfg) -> None:
                                  f"head would choose the checkpoint; drop it from the monitor")
 
 
-TARGET_KEYS = ("fault_type_accuracy", "severity_macro_f1", "shifted_set",
-               "shifted_fault_type_accuracy")
+TARGET_KEYS = ("fault_type_accuracy", "severity_macro_f1", "reference_fault_type_accuracy",
+               "reference_severity_macro_f1", "shifted_set", "shifted_fault_type_accuracy",
+               "shifted_reference_fault_type_accuracy", "heldout_set",
+               "heldout_fault_type_accuracy", "heldout_reference_fault_type_accuracy")
 
 
 def _check_targets(cfg) -> None:
@@ -83,7 +85,7 @@ def _check_targets(cfg) -> None:
                              f"{', '.join(TARGET_KEYS)}")
     for key in TARGET_KEYS:
         value = targets.get(key)
-        if value is not None and key != "shifted_set":
+        if value is not None and not key.endswith("_set"):
             check_range(f"targets.{key}", value, 0.0, 1.0)
 
 
@@ -128,13 +130,13 @@ def _loss_weights(cfg):
 def _check_angle_channel(model, info) -> None:
     """An order-tracking model reads the shaft angle from its ``angle_channel``: that must be
     the dataset's encoder channel (``pinion_angle``), not a vibration channel."""
-    from .models import OrderTracked, SynchronousAverages
-    if not isinstance(model, (OrderTracked, SynchronousAverages)):
+    from .models import OrderTracked
+    averaged = hasattr(model, "shafts")  # the synchronous-average models (tsa_cnn, tooth_cnn)
+    if not (averaged or isinstance(model, OrderTracked)):
         return
     names = list(info["channels"])
     angles = [i for i, name in enumerate(names) if name in ANGLE_CHANNELS]
-    field = ("model.averaging.angle_channel" if isinstance(model, SynchronousAverages)
-             else "model.angle_channel")
+    field = "model.averaging.angle_channel" if averaged else "model.angle_channel"
     if angles != [model.angle_channel]:
         raise ParameterError(
             f"{field} is channel {model.angle_channel} ({names[model.angle_channel]})"
@@ -146,9 +148,9 @@ def _check_angle_channel(model, info) -> None:
 def _check_order_tracking(model, info, speed_range_rpm):
     """Warn when an order-tracking model asks for more revolutions than the slowest window
     has (the rest is padded); a synchronous average that would average padding is an error."""
-    from .models import OrderTracked, SynchronousAverages
+    from .models import OrderTracked
     revs = info["samples"] / info["sample_rate"] * float(speed_range_rpm[0]) / 60.0
-    if isinstance(model, SynchronousAverages):
+    if hasattr(model, "shafts"):  # the synchronous-average models (tsa_cnn, tooth_cnn)
         revs = _averaged_revolutions(info, speed_range_rpm)
         shafts = model.shafts
         if revs < shafts.pinion_revolutions_needed:

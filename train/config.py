@@ -36,6 +36,7 @@ class DataConfig:
     augment: Optional[AugmentConfig] = field(default_factory=AugmentConfig)
     train_windows: Optional[int] = None  # a seeded random subset of the training split
     extra_eval: List[str] = field(default_factory=list)   # further datasets evaluated whole
+    reference: bool = False              # train against each instance's healthy reference record
 
 
 @dataclass
@@ -62,11 +63,18 @@ class TrainerConfig:
 
 @dataclass
 class TargetsConfig:
-    """The project's quality targets, set against the results in report.md (shares)."""
+    """The project's quality targets, set against the results in report.md (shares); each
+    ``reference_*`` one with the reference records (a run with ``data.reference=true``)."""
     fault_type_accuracy: Optional[float] = None
     severity_macro_f1: Optional[float] = None
+    reference_fault_type_accuracy: Optional[float] = None
+    reference_severity_macro_f1: Optional[float] = None
     shifted_set: Optional[str] = None    # the data.extra_eval set (file stem) of the shifted domain
     shifted_fault_type_accuracy: Optional[float] = None
+    shifted_reference_fault_type_accuracy: Optional[float] = None
+    heldout_set: Optional[str] = None    # the data.extra_eval set (file stem) of the held-out domain
+    heldout_fault_type_accuracy: Optional[float] = None
+    heldout_reference_fault_type_accuracy: Optional[float] = None
 
 
 @dataclass

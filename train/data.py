@@ -15,8 +15,8 @@ from omegaconf import DictConfig
 from datagen.schema import CLASS_NAMES, DatasetError, check_dataset, read_window
 
 __all__ = ["GearWindows", "split_indices", "channel_statistics", "dataset_config", "pair_teeth",
-           "fault_size_targets", "instance_column", "TASKS", "SIZE_TARGETS",
-           "CLASS_COUNTS"]
+           "fault_size_targets", "instance_column", "reference_rows", "TASKS", "SIZE_TARGETS",
+           "CLASS_COUNTS", "REFERENCE_STREAM"]
 
 TASKS = ("fault_type", "severity", "location")
 
@@ -84,6 +84,32 @@ def instance_column(path, idx, name):
     if not np.array_equal(ids[pos], win):
         raise DatasetError(f"{path}: labels/instance_id names instances not in /instances")
     return column[pos]
+
+
+def reference_rows(path, idx) -> np.ndarray:
+    """The row of ``/reference/signals`` (the same machine healthy at an operating point of its
+    own) of each window of ``idx``, through the windows' instance ids; a DatasetError naming
+    the file where it holds no reference records (a schema-1 file, one generated without
+    ``reference.record=true``, an ingested recording)."""
+    import h5py
+
+    info = check_dataset(path)
+    if not info.get("reference"):
+        raise DatasetError(f"{path}: the dataset holds no reference records (generate it with "
+                           "reference.record=true; docs/dataset.md, \"Reference records\")")
+    with h5py.File(path, "r") as f:
+        ids = f["reference/instance_id"][()]
+        win = f["labels/instance_id"][()][np.asarray(idx)]
+    order = np.argsort(ids)
+    pos = order[np.clip(np.searchsorted(ids, win, sorter=order), 0, ids.size - 1)]
+    if not np.array_equal(ids[pos], win):
+        raise DatasetError(f"{path}: /reference/instance_id lacks instances of its windows")
+    return pos
+
+
+#: second word of the seed of a reference record's augmentation (its own stream beside the
+#: record's)
+REFERENCE_STREAM = 0x4EF
 
 
 def dataset_config(path):
@@ -176,10 +202,15 @@ class GearWindows(Dataset):
     fault_sizes : array (n, 4), optional
         :func:`fault_size_targets` of the windows, given to the model as the label
         ``fault_size`` beside the classes.
+    reference : bool
+        Give each window with its instance's reference record (``/reference/signals``, the
+        same machine healthy at an operating point of its own): an item's input is then
+        ``{"signal": window, "reference": reference window, "has_reference": True}``, the
+        reference normalised alike and augmented with draws of its own.
     """
 
     def __init__(self, path, indices, mean, std, augment=None, seed=0, fixed_channels=(),
-                 fault_sizes=None):
+                 fault_sizes=None, reference=False):
         self.path = str(path)
         self.indices = np.asarray(indices)
         self.mean = np.asarray(mean, dtype=np.float32)[:, None]
@@ -202,6 +233,12 @@ class GearWindows(Dataset):
                 raise ValueError(f"fault_sizes must have shape ({self.indices.size}, "
                                  f"{len(SIZE_TARGETS)}), got {fault_sizes.shape}")
             self.labels["fault_size"] = fault_sizes
+        self.reference_rows = reference_rows(path, self.indices) if reference else None
+
+    @property
+    def reference(self) -> bool:
+        """Whether the items carry their reference records."""
+        return self.reference_rows is not None
 
     def __len__(self):
         return self.indices.size
@@ -212,10 +249,32 @@ class GearWindows(Dataset):
             self._file = h5py.File(self.path, "r")
         return self._file["signals"]
 
-    def __getitem__(self, i):
+    def window(self, i):
+        """Window ``i`` normalised, without augmentation (channels, samples), float32."""
         x = (read_window(self._signals(), int(self.indices[i]), self.path) - self.mean) / self.std
+        return np.ascontiguousarray(x, dtype=np.float32)
+
+    def reference_window(self, i):
+        """Window ``i``'s reference record normalised, without augmentation."""
+        self._signals()  # opens the file in this process
+        ref = self._file["reference/signals"]
+        x = (read_window(ref, int(self.reference_rows[i]), self.path) - self.mean) / self.std
+        return np.ascontiguousarray(x, dtype=np.float32)
+
+    def __getitem__(self, i):
+        x = self._augmented(self.window(i), [self.seed, self.epoch, int(i)])
+        y = {t: v[i] for t, v in self.labels.items()}
+        if self.reference:
+            r = self._augmented(self.reference_window(i),
+                                [self.seed, self.epoch, int(i), REFERENCE_STREAM])
+            return {"signal": x, "reference": r, "has_reference": torch.tensor(True)}, y
+        return x, y
+
+    def _augmented(self, x, seed):
+        """A normalised window with this epoch's augmentation (seeded by ``seed``), as a
+        tensor."""
         if self.augment:
-            rng = np.random.default_rng([self.seed, self.epoch, int(i)])
+            rng = np.random.default_rng(seed)
             free = ~self.fixed[:, None]
             if self.augment.get("gain"):
                 x = np.where(free, x * (1 + rng.uniform(-1, 1) * self.augment["gain"]), x)
@@ -230,8 +289,7 @@ class GearWindows(Dataset):
             if self.augment.get("shift"):
                 x = np.roll(x, int(rng.integers(-self.augment["shift"], self.augment["shift"] + 1)),
                             axis=-1)
-        y = {t: v[i] for t, v in self.labels.items()}
-        return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32)), y
+        return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
 
     def __getstate__(self):
         state = dict(self.__dict__)

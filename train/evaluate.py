@@ -1,5 +1,10 @@
 """``python -m train.evaluate checkpoint=PATH data.path=FILE [data.split=...]``.
 
+``reference=true|false|auto`` diagnoses each window against its instance's healthy reference
+record (``/reference/signals``; ``auto``, the default: where the checkpoint was trained with
+references and the dataset holds them). Any file of the dataset schema reads: version 1, and
+version 2 with or without references.
+
 ``data.split=auto`` (the default) scores the test split of a checkpoint's own training data
 (the file, or one generated from the same config) and every window of any other dataset;
 ``test``, ``val``, ``train`` or ``all`` choose (a warning where they reach windows the
@@ -34,20 +39,27 @@ def main(cfg: DictConfig) -> None:
     if not isinstance(checkpoint, str):  # a list: an ensemble
         checkpoint = [str(c) for c in checkpoint]
     split = evaluation_split(checkpoint, cfg.data.path, cfg.data.split)
+    reference = cfg.get("reference", "auto")
     m = evaluate(checkpoint, cfg.data.path, split, out_dir=cfg.out_dir,
-                 eval_turns=cfg.eval_turns, device=cfg.device)
+                 eval_turns=cfg.eval_turns, device=cfg.device, reference=reference)
+    tag = split + ("_reference" if m["reference"] else "")
     if cfg.out_dir is not None:  # everything, with what it was measured on
         record = {"checkpoint": checkpoint if isinstance(checkpoint, list) else [checkpoint],
                   "dataset": str(cfg.data.path), "split": split, **m}
-        (Path(cfg.out_dir) / f"metrics_{Path(cfg.data.path).stem}_{split}.json"
+        (Path(cfg.out_dir) / f"metrics_{Path(cfg.data.path).stem}_{tag}.json"
          ).write_text(json.dumps(record, indent=2))
     print(f"{cfg.data.path}, split {split}" + (" (data.split=auto)"
-                                               if cfg.data.split == "auto" else ""))
+                                               if cfg.data.split == "auto" else "")
+          + (", against the reference records" if m["reference"] else ", without references"))
     for t in TASKS:  # per class: precision, recall, and the confusion matrix's rows
         print(class_table(t, m[t]))
     if cfg.out_dir is None:
         print("(out_dir=DIR writes the confusion matrices as figures, every window's "
               "predictions and these metrics as JSON)")
+    # how honest the probabilities are (expected calibration error with the checkpoint's
+    # temperatures and without), and the share of windows unlike the training data
+    print(json.dumps({"calibration": m["calibration"],
+                      "out_of_distribution": m.get("out_of_distribution")}))
     # the machine-readable lines last
     print(json.dumps({t: {"accuracy": m[t]["accuracy"], "macro_f1": m[t]["macro_f1"]}
                       for t in TASKS}))

@@ -37,7 +37,13 @@ from .datasets import (_data_fingerprint, _evaluation_sets, _resolve_revolutions
 from .metrics import _metrics, _predict, evaluate
 from .report import _report
 
-__all__ = ["run"]
+__all__ = ["run", "reference_name"]
+
+
+def reference_name(name: str) -> str:
+    """The name under which an evaluation set's metrics against its reference records are
+    kept (``metrics.json``, the report): ``<name>+reference``."""
+    return f"{name}+reference"
 
 
 def run(cfg) -> dict:
@@ -104,8 +110,56 @@ def _run(cfg, ctx) -> dict:
                "train_windows_per_second": windows / seconds if seconds else None}
     ctx.barrier()  # every rank done training and the last checkpoint written
     if ctx.is_main:  # the other ranks leave now rather than idle past the group's timeout
+        _calibrate(out_dir / "best.pt", data.val, device, bool(data.train.reference))
         _finish(cfg, path, out_dir, metrics, data.train_idx)
     return metrics
+
+
+class _WithoutReference(torch.utils.data.Dataset):
+    """A dataset whose items carry reference records, without them."""
+
+    def __init__(self, ds):
+        self.ds = ds
+
+    def __len__(self):
+        return len(self.ds)
+
+    @staticmethod
+    def _strip(item):
+        x, y = item
+        if isinstance(x, dict):
+            x = {k: v for k, v in x.items()
+                 if k not in ("reference", "ref_pinion", "ref_gear", "has_reference")}
+        return x, y
+
+    def __getitem__(self, i):
+        return self._strip(self.ds[i])
+
+    def __getitems__(self, indices):
+        if hasattr(self.ds, "__getitems__"):
+            return [self._strip(item) for item in self.ds.__getitems__(indices)]
+        return [self[i] for i in indices]
+
+
+def _calibrate(best: Path, val, device, reference: bool) -> None:
+    """Fit each task's temperature on the validation split (``train.calibration``) for
+    ``best`` and store it there: ``temperature`` without references and, for a model trained
+    with them, ``temperature_reference`` with them. The checkpoint is rewritten whole (its
+    predictions' classes do not change)."""
+    from .calibration import fit_temperature
+    from .checkpoint import load_checkpoint
+    from .metrics import _logits
+    model, ck = load_checkpoint(best)
+    model = model.to(device)
+    modes = [("temperature", _WithoutReference(val))]
+    if reference:
+        modes.append(("temperature_reference", val))
+    for key, ds in modes:
+        logits, truth, _ = _logits(model, _loader(ds, 256, False, 0, 0), device)
+        ck[key] = {t: fit_temperature(logits[t], truth[t]) for t in TASKS}
+        print(f"calibration ({key}): " + ", ".join(f"{t} T = {v:.3f}"
+                                                   for t, v in ck[key].items()))
+    save_checkpoint(ck, best)
 
 
 def _training_data(cfg, path, info):
@@ -127,9 +181,11 @@ def _training_data(cfg, path, info):
         (train_sizes, size_scales), (val_sizes, _) = (fault_size_targets(path, tr_idx),
                                                       fault_size_targets(path, va_idx))
         sizes = (train_sizes, val_sizes)
+    reference = bool(OmegaConf.select(cfg, "data.reference", default=False))
     train_ds = GearWindows(path, tr_idx, mean, std, augment=augment, seed=cfg.seed,
-                           fixed_channels=angles, fault_sizes=sizes[0])
-    val_ds = GearWindows(path, va_idx, mean, std, fixed_channels=angles, fault_sizes=sizes[1])
+                           fixed_channels=angles, fault_sizes=sizes[0], reference=reference)
+    val_ds = GearWindows(path, va_idx, mean, std, fixed_channels=angles, fault_sizes=sizes[1],
+                         reference=reference)
     classes = dict(CLASS_COUNTS)
     if size_weight > 0:  # a regression head beside the classes: the fault sizes
         classes["fault_size"] = len(SIZE_TARGETS)
@@ -151,6 +207,11 @@ def _build_model(cfg, path, info, classes, device):
             raise ParameterError(f"model: {cause}") from exc
         raise
     model = model.to(device)
+    if OmegaConf.select(cfg, "data.reference", default=False) and not (
+            getattr(model, "accepts_reference", False) and model.reference):
+        raise ParameterError(f"data.reference=true: model {cfg.model._target_} cannot compare "
+                             "with a reference record (model=tooth_cnn with "
+                             "model.reference=true can)")
     _check_order_tracking(model, info, _speed_range(path))
     _check_angle_channel(model, info)
     return model
@@ -174,11 +235,34 @@ def _checkpoint_meta(cfg, path, info, data: _Data) -> dict:
             # what evaluate warns of: another dataset of this seed holds the same instances
             "data_seed": generation_seed(path),
             # what train.evaluate's split=auto knows the training file by
-            "data_config_hash": info.get("config_hash")}
+            "data_config_hash": info.get("config_hash"),
+            # trained against reference records (train.evaluate's reference=auto uses them)
+            "reference": bool(data.train.reference),
+            # what train.ood flags a window outside of (train.predict prints it)
+            "input_ranges": _input_ranges(data.train, info)}
     if data.size_scales is not None:  # what the fault-size head's 0..1 outputs are fractions of
         meta["fault_size_scales"] = {k: float(v) for k, v in zip(SIZE_TARGETS,
                                                                   data.size_scales)}
     return meta
+
+
+#: the training windows :func:`_input_ranges` reads at most (evenly spaced over the split)
+INPUT_RANGE_WINDOWS = 2000
+
+
+def _input_ranges(windows: GearWindows, info) -> dict:
+    """:func:`train.ood.input_ranges` of (up to :data:`INPUT_RANGE_WINDOWS` of) the training
+    windows, normalised as the model reads them, and of their reference records."""
+    from .ood import input_ranges
+    n = len(windows)
+    pick = np.unique(np.linspace(0, n - 1, min(n, INPUT_RANGE_WINDOWS)).round().astype(int))
+
+    def read():
+        for i in pick:
+            yield windows.window(int(i))
+            if windows.reference:
+                yield windows.reference_window(int(i))
+    return input_ranges(read(), info["channels"], info["sample_rate"])
 
 
 def _epochs(cfg, ctx, model, optimizer, scheduler, data: _Data, state: TrainingState, meta,
@@ -297,8 +381,15 @@ def _one_turn(model):
 def _finish(cfg, path, out_dir: Path, metrics: dict, train_idx) -> None:
     """Final evaluations (of best.pt), the feature baseline, metrics.json and report.md."""
     evals = _evaluation_sets(cfg)
+    reference = bool(OmegaConf.select(cfg, "data.reference", default=False))
+    with_reference = {}  # the sets also evaluated against their reference records
     for name, (p, split) in evals.items():
-        metrics[name] = evaluate(out_dir / "best.pt", p, split, out_dir=out_dir)
+        metrics[name] = evaluate(out_dir / "best.pt", p, split, out_dir=out_dir,
+                                 reference=False)
+        if reference and check_dataset(p).get("reference"):
+            with_reference[name] = (p, split)
+            metrics[reference_name(name)] = evaluate(out_dir / "best.pt", p, split,
+                                                     out_dir=out_dir, reference=True)
     if cfg.baseline:
         from .baseline import run_baseline
         base = run_baseline(path, evals, cfg.seed, train_idx, workers=None)  # every core
@@ -306,6 +397,13 @@ def _finish(cfg, path, out_dir: Path, metrics: dict, train_idx) -> None:
         metrics["baseline_severity_macro_f1"] = base["severity_macro_f1"]
         metrics["baseline_features"] = base["features"]
         metrics["baseline_windows_without_averages"] = base["windows_without_averages"]
+        if with_reference:  # the forests on the features of the window and of its reference
+            base = run_baseline(path, with_reference, cfg.seed, train_idx, workers=None,
+                                reference=True)
+            for key in ("fault_type_accuracy", "severity_macro_f1"):
+                metrics[f"baseline_{key}"].update(
+                    {reference_name(k): v for k, v in base[key].items()})
+    evals = {**evals, **{reference_name(k): v for k, v in with_reference.items()}}
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     _report(out_dir, metrics, evals, cfg)
 
@@ -335,7 +433,8 @@ def _cached(cfg, model, train_ds, val_ds, augment, angles, device, ctx):
         raise ParameterError(f"trainer.cache_front_end=true but model {cfg.model._target_} has "
                              "no cacheable front end (only model=tsa_cnn has)")
     plain = GearWindows(train_ds.path, train_ds.indices, train_ds.mean[:, 0], train_ds.std[:, 0],
-                        fixed_channels=angles, fault_sizes=train_ds.labels.get("fault_size"))
+                        fixed_channels=angles, fault_sizes=train_ds.labels.get("fault_size"),
+                        reference=train_ds.reference)
     cached_train = CachedFrontEnd(model, plain, augment, cfg.seed,
                                   cfg.trainer.get("noise_realisations", 4), device=device)
     cached_val = CachedFrontEnd(model, val_ds, None, cfg.seed, 0, device=device)

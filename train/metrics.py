@@ -24,27 +24,42 @@ from .datasets import _same_file, generation_seed
 from .report import _plot_by_snr, _plot_confusion, _write_predictions
 
 
-def _predict(model, loader, device):
+def _logits(model, loader, device, ood=None):
+    """Every window's logits per task (and the fault-size head's outputs), the true labels
+    and, with ``ood`` (``(channels, sample_rate, ranges)`` of :func:`train.ood.ood_flags`),
+    each raw window's out-of-distribution reasons."""
     model.eval()
-    preds = {t: [] for t in TASKS}
-    probs = {t: [] for t in TASKS}
+    logits = {t: [] for t in TASKS}
     truth = {t: [] for t in TASKS}
-    sizes = []
+    sizes, flags = [], []
     with torch.no_grad():
         for x, y in loader:
             out = model(_to(x, device))
             for t in TASKS:
-                p = torch.softmax(out[t].float(), dim=1).cpu()
-                probs[t].append(p)
-                preds[t].append(p.argmax(1))
+                logits[t].append(out[t].float().cpu())
                 truth[t].append(y[t])
             if "fault_size" in out:
                 sizes.append(out["fault_size"].float().cpu())
-    probs = {t: torch.cat(probs[t]).numpy() for t in TASKS}
-    if sizes:  # a model with the fault-size head: its estimates ride along with the classes'
-        probs["fault_size"] = torch.cat(sizes).numpy()
-    return ({t: torch.cat(preds[t]).numpy() for t in TASKS}, probs,
-            {t: torch.cat(truth[t]).numpy() for t in TASKS})
+            if ood is not None:
+                from .ood import ood_flags
+                raw = x["signal"] if isinstance(x, dict) else x
+                flags += ood_flags(raw.numpy(), *ood)
+    out = {t: torch.cat(logits[t]).numpy() for t in TASKS}
+    if sizes:
+        out["fault_size"] = torch.cat(sizes).numpy()
+    return out, {t: torch.cat(truth[t]).numpy() for t in TASKS}, flags
+
+
+def _predict(model, loader, device, temperature=None):
+    """Predicted classes, class probabilities (the logits over the task's ``temperature``,
+    a dict; 1 where not given) and the true labels of every window of ``loader``."""
+    from .calibration import softmax
+    logits, truth, _ = _logits(model, loader, device)
+    temperature = temperature or {}
+    probs = {t: softmax(logits[t], temperature.get(t, 1.0)) for t in TASKS}
+    if "fault_size" in logits:  # a model with the fault-size head: its estimates ride along
+        probs["fault_size"] = logits["fault_size"]
+    return {t: probs[t].argmax(1) for t in TASKS}, probs, truth
 
 
 def _metrics(pred, truth) -> dict:
@@ -112,7 +127,7 @@ def _resolve_split(split, path, info, paths, checkpoints) -> str:
 
 
 def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
-             eval_turns=None, device="auto") -> dict:
+             eval_turns=None, device="auto", reference="auto") -> dict:
     """Metrics of a checkpoint on a dataset split; with ``out_dir`` the figures and every
     window's predictions (``predictions_<dataset>_<split>.csv``) written there.
 
@@ -122,7 +137,18 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     ``eval_turns`` (synchronous-average models only) overrides the checkpoint's number of
     turns of the averages whose logits are averaged (``SynchronousAverages.eval_turns``).
     ``device``: ``auto`` (CUDA when present, else the CPU), ``cpu``, ``cuda`` or ``cuda:N``.
+    ``reference``: diagnose each window against its instance's healthy reference record
+    (``/reference/signals``; ``True``), without (``False``), or ``"auto"``: with, where the
+    checkpoints were trained with references and the dataset holds them.
+
+    The class probabilities are the logits over the checkpoint's temperatures (fitted on its
+    validation split after training, with or without references as evaluated; 1 for
+    checkpoints without): ``calibration`` gives per task the expected calibration error with
+    them and without (``ece``, ``ece_uncalibrated``). Where the checkpoint holds the training
+    data's input ranges, ``out_of_distribution`` is the share of windows that :func:`train.ood.
+    ood_flags` flags.
     """
+    from .calibration import expected_calibration_error, softmax
     device = _device(device, "device")
     paths = [checkpoint] if isinstance(checkpoint, (str, Path)) else list(checkpoint)
     if not paths:
@@ -131,22 +157,39 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     models = [load_checkpoint(c) for c in paths]
     split = _resolve_split(split, path, info, paths, [ck for _, ck in models])
     idx = split_indices(path, split)
-    summed, truth = None, None  # the members' probabilities summed: the mean's argmax
+    use_reference = _use_reference(reference, models, paths, info, path)
+    summed, plain, truth = None, None, None  # the members' probabilities summed: the mean's argmax
     sizes = []  # the fault-size estimates of the members that have the head
+    flags = None
     if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
         raise ParameterError(f"out_dir={out_dir} is a file, not a directory")
     set_eval_turns([m for m, _ in models], eval_turns, paths)
     for c, (model, ck) in zip(paths, models):
         _check_reads(ck, c, info, path)
-        ds = GearWindows(path, idx, ck["mean"], ck["std"])
-        _, probs, truth = _predict(model.to(device), _loader(ds, batch_size, False, 0, 0),
-                                   device)
-        if "fault_size" in probs:
-            sizes.append(fault_sizes_in_si(probs["fault_size"], ck))
-        summed = ({t: probs[t] for t in TASKS} if summed is None
-                  else {t: summed[t] + probs[t] for t in TASKS})
+        ds = GearWindows(path, idx, ck["mean"], ck["std"], reference=use_reference)
+        ranges = ck.get("input_ranges") if flags is None else None
+        logits, truth, member_flags = _logits(
+            model.to(device), _loader(ds, batch_size, False, 0, 0), device,
+            (info["channels"], info["sample_rate"], ranges) if ranges else None)
+        if ranges:
+            flags = member_flags
+        temperature = ck.get("temperature_reference" if use_reference else "temperature") or {}
+        probs = {t: softmax(logits[t], temperature.get(t, 1.0)) for t in TASKS}
+        raw = {t: softmax(logits[t]) for t in TASKS}
+        if "fault_size" in logits:
+            sizes.append(fault_sizes_in_si(logits["fault_size"], ck))
+        summed = probs if summed is None else {t: summed[t] + probs[t] for t in TASKS}
+        plain = raw if plain is None else {t: plain[t] + raw[t] for t in TASKS}
     pred = {t: np.argmax(summed[t], axis=1) for t in TASKS}
     m = _metrics(pred, truth)
+    k = len(paths)
+    m["calibration"] = {t: {"ece": expected_calibration_error(summed[t] / k, truth[t]),
+                            "ece_uncalibrated": expected_calibration_error(plain[t] / k,
+                                                                           truth[t])}
+                        for t in TASKS}
+    m["reference"] = bool(use_reference)
+    if flags is not None:
+        m["out_of_distribution"] = float(np.mean([bool(f) for f in flags])) if flags else 0.0
     if sizes and instance_column(path, idx, "faults") is not None:
         target, scales = fault_size_targets(path, idx)
         m["fault_size"] = _size_errors(np.mean(sizes, axis=0), target * scales)
@@ -157,9 +200,30 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     if arrangement is not None:
         m["by_arrangement"] = _by_arrangement(pred, truth, arrangement)
     if out_dir is not None:
-        _write_evaluation(Path(out_dir), m, path, split, idx, pred,
-                          {t: summed[t] / len(paths) for t in TASKS}, truth)
+        _write_evaluation(Path(out_dir), m, path, split + ("_reference" if use_reference else ""),
+                          idx, pred, {t: summed[t] / k for t in TASKS}, truth)
     return m
+
+
+def _use_reference(reference, models, paths, info, path) -> bool:
+    """Whether :func:`evaluate` diagnoses against the reference records (its ``reference``:
+    ``"auto"``, ``True`` or ``False``); a ParameterError where it is asked to and a model
+    cannot or the dataset has none."""
+    if reference not in ("auto", True, False):
+        raise ParameterError(f"reference must be auto, true or false, got {reference!r}")
+    able = [getattr(m, "accepts_reference", False) and getattr(m, "reference", False)
+            for m, _ in models]
+    trained = [bool(ck.get("reference")) for _, ck in models]
+    if reference == "auto":
+        return bool(info.get("reference")) and all(a and t for a, t in zip(able, trained))
+    if reference and not all(able):
+        bad = [str(c) for c, a in zip(paths, able) if not a]
+        raise ParameterError(f"reference=true: {', '.join(bad)} cannot compare with a reference "
+                             "record (only model=tooth_cnn with model.reference=true can)")
+    if reference and not info.get("reference"):
+        raise ParameterError(f"reference=true: {path} holds no reference records (generate it "
+                             "with reference.record=true)")
+    return bool(reference)
 
 
 def _check_reads(ck, checkpoint, info, path) -> None:

@@ -1,10 +1,18 @@
-"""``python -m train.predict checkpoint=PATH input=FILE sample_rate=HZ rpm=RPM [out=FILE.csv]``.
+"""``python -m train.predict checkpoint=PATH input=FILE sample_rate=HZ rpm=RPM
+[reference=HEALTHY_FILE] [out=FILE.csv]``.
 
 A recording from a rig (CSV, NPY, WAV or MATLAB .mat) is cut into windows of the checkpoint's
 length; each window is classified and the probabilities are averaged over the recording. The
-command prints one line per window (each task's class and its probability) and, last, the
-aggregate as one JSON object; ``out`` also
-writes every window's predictions and probabilities to a CSV file (written whole or not at all).
+command prints one line per window (each task's class and its probability), whether the
+recording lies outside the training data's ranges (``train.ood``: sample rate, level, speed,
+spectrum) and, last, the aggregate as one JSON object; ``out`` also writes every window's
+predictions and probabilities to a CSV file (written whole or not at all).
+
+``reference=HEALTHY_FILE`` diagnoses against a recording of the same machine healthy (the
+same sensor, its gears when new; at any operating point in the training range): a model that
+compares with references (``model=tooth_cnn``) reads window ``i`` against the reference's
+window ``i`` modulo its number of windows. The probabilities are calibrated (the checkpoint's
+temperatures, fitted on its validation split with or without references).
 """
 
 from __future__ import annotations
@@ -36,17 +44,28 @@ PREDICT_BATCH = 64
 
 
 def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = None,
-                      variable: str | None = None, eval_turns: int | None = None) -> dict:
-    """Per-window and aggregated predictions (class names and probabilities) of a recording.
+                      variable: str | None = None, eval_turns: int | None = None,
+                      reference=None, reference_variable: str | None = None) -> dict:
+    """Per-window and aggregated predictions (class names and calibrated probabilities) of a
+    recording, and each window's out-of-distribution reasons (``ood``: a list per window,
+    empty where it lies inside the training data's ranges; ``ood_windows``: how many are
+    flagged).
 
     A checkpoint trained with ``trainer.loss_weights.fault_size`` also gives its fault-size
     estimates (``fault_size``: crack depth, spall length and depth in m, spall width as a share
     of the face width; the aggregate is their mean over the windows). ``eval_turns``
-    overrides a synchronous-average model's turns (``SynchronousAverages.eval_turns``)."""
+    overrides a synchronous-average model's turns (``SynchronousAverages.eval_turns``).
+    ``reference``: a recording of the same machine healthy (same format and channels), for a
+    model that compares with references; its speed is its own encoder's."""
     sample_rate = check_positive("sample_rate", sample_rate)
     rpm = None if rpm is None else check_positive("rpm", rpm)
     model, ck = load_checkpoint(checkpoint)
     set_eval_turns([model], eval_turns, [checkpoint])
+    if reference is not None and not (getattr(model, "accepts_reference", False)
+                                      and model.reference):
+        raise ParameterError(f"reference: checkpoint {checkpoint} cannot compare with a "
+                             "reference recording (only model=tooth_cnn with "
+                             "model.reference=true can)")
     if abs(sample_rate - ck["sample_rate"]) > 1e-9 * ck["sample_rate"]:
         raise ParameterError(f"sample_rate must be {ck['sample_rate']:g} Hz (the training data's);"
                              f" got {sample_rate:g} Hz: resample the recording first")
@@ -58,20 +77,37 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
     lo, hi = ck["speed_range_rpm"]
     if rpm is not None and not lo <= rpm <= hi:
         warning = f"rpm {rpm:g} lies outside the training speed range [{lo:g}, {hi:g}]"
-    mean = np.asarray(ck["mean"])[None, :, None]
-    std = np.asarray(ck["std"])[None, :, None]
-    with np.errstate(over="ignore"):
-        z = ((w - mean) / std).astype(np.float32)
-    if not np.all(np.isfinite(z)):
-        raise ParameterError(f"input {path}: values up to {np.abs(w).max():.3g} overflow the "
-                             "model's float32 input after normalisation (check the units)")
+    names = ck.get("channel_names") or int(ck["in_channels"])
+    z = _normalised(w, ck, path)
+    ref = None
+    if reference is not None:
+        r, _ = recording_windows(reference, sample_rate, ck["window_samples"], names,
+                                 variable=reference_variable,
+                                 expected_by="the checkpoint expects")
+        ref = _normalised(r, ck, reference)
+        ref = ref[np.arange(z.shape[0]) % ref.shape[0]]
+    ranges = ck.get("input_ranges")
+    ood = [[] for _ in range(z.shape[0])]
+    if ranges and isinstance(names, list):
+        from .ood import ood_flags
+        ood = ood_flags(z, names, sample_rate, ranges)
+        if ref is not None:
+            ood = [a + [f"reference: {b}" for b in rb]
+                   for a, rb in zip(ood, ood_flags(ref, names, sample_rate, ranges))]
     model.eval()
     with torch.no_grad():  # in batches: memory bounded whatever the recording's length
-        parts = [model(torch.from_numpy(z[i:i + PREDICT_BATCH]))
-                 for i in range(0, z.shape[0], PREDICT_BATCH)]
+        parts = []
+        for i in range(0, z.shape[0], PREDICT_BATCH):
+            x = torch.from_numpy(z[i:i + PREDICT_BATCH])
+            if ref is not None:
+                x = {"signal": x, "reference": torch.from_numpy(ref[i:i + PREDICT_BATCH])}
+            parts.append(model(x))
     out = {key: torch.cat([o[key] for o in parts]) for key in parts[0]}
+    temperature = ck.get("temperature_reference" if ref is not None else "temperature") or {}
     result = {"windows": int(w.shape[0]), "warning": warning, "per_window": {},
-              "aggregate": {}, "probabilities": {}}
+              "aggregate": {}, "probabilities": {}, "reference": ref is not None,
+              "ood": ood, "ood_windows": int(sum(bool(o) for o in ood)),
+              "ood_checked": bool(ranges and isinstance(names, list))}
     sizes = out.pop("fault_size", None)
     if sizes is not None:  # the fault-size head: fractions of the training scenario's largest
         names = list(ck["fault_size_scales"])
@@ -79,7 +115,7 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
         result["per_window"]["fault_size"] = [dict(zip(names, map(float, e))) for e in est]
         result["aggregate"]["fault_size"] = dict(zip(names, map(float, est.mean(axis=0))))
     for task, logits in out.items():
-        p = torch.softmax(logits, dim=1).numpy()
+        p = torch.softmax(logits / float(temperature.get(task, 1.0)), dim=1).numpy()
         names = ck["class_names"][task]
         result["per_window"][task] = [names[i] for i in p.argmax(1)]
         result["probabilities"][task] = {n: p[:, i].astype(float) for i, n in enumerate(names)}
@@ -88,6 +124,19 @@ def predict_recording(checkpoint, path, sample_rate: float, rpm: float | None = 
                                      "probabilities": {n: float(v) for n, v in
                                                        zip(names, mean_p)}}
     return result
+
+
+def _normalised(w, ck, path):
+    """Windows (windows, channels, samples) normalised with the checkpoint's statistics, as
+    float32; a ParameterError where a value overflows the model's input."""
+    mean = np.asarray(ck["mean"])[None, :, None]
+    std = np.asarray(ck["std"])[None, :, None]
+    with np.errstate(over="ignore"):
+        z = ((w - mean) / std).astype(np.float32)
+    if not np.all(np.isfinite(z)):
+        raise ParameterError(f"input {path}: values up to {np.abs(w).max():.3g} overflow the "
+                             "model's float32 input after normalisation (check the units)")
+    return z
 
 
 def write_predictions(result: dict, path) -> Path:
@@ -123,7 +172,7 @@ def main(cfg: DictConfig) -> None:
     if cfg.get("out"):  # before the model runs: a typo costs no time
         check_output_file("out", cfg.out)
     r = predict_recording(cfg.checkpoint, cfg.input, cfg.sample_rate, cfg.rpm, cfg.variable,
-                          cfg.get("eval_turns"))
+                          cfg.get("eval_turns"), cfg.get("reference"))
     tasks = [t for t in r["per_window"] if t != "fault_size"]
     for i in range(r["windows"]):  # each task's class and its probability
         print(f"window {i}: " + ", ".join(
@@ -133,6 +182,14 @@ def main(cfg: DictConfig) -> None:
         print(f"per-window predictions written to {write_predictions(r, cfg.out)}")
     if r["warning"]:
         print(f"warning: {r['warning']}")
+    flagged = [i for i, o in enumerate(r["ood"]) if o]
+    if flagged:  # the answer is an extrapolation: say why, once per reason
+        reasons = sorted({reason for i in flagged for reason in r["ood"][i]})
+        print(f"out of distribution: {len(flagged)} of {r['windows']} windows unlike the "
+              "training data (" + "; ".join(reasons) + ")")
+    elif r["ood_checked"]:
+        print(f"out of distribution: no (all {r['windows']} windows within the training "
+              "data's ranges)")
     print(json.dumps(r["aggregate"]))
 
 

@@ -22,13 +22,42 @@ def _report(out_dir: Path, metrics: dict, evals: dict, cfg):
     lines = _summary_lines(metrics, evals, cfg)
     lines += _baseline_lines(metrics)
     lines += _target_lines(metrics, evals, cfg)
+    lines += _calibration_lines(metrics, evals)
     lines += [""]
     for name, (p, split) in evals.items():
-        lines.append(f"![confusion {name}](confusion_{Path(p).stem}_{split}.png)")
+        lines.append(f"![confusion {name}](confusion_{Path(p).stem}_{_figure_split(name, split)}"
+                     ".png)")
     lines += _snr_lines(metrics, evals)
     lines += _size_lines(metrics, evals)
     lines += _arrangement_lines(metrics, evals)
     (out_dir / "report.md").write_text("\n".join(lines) + "\n")
+
+
+def _figure_split(name: str, split: str) -> str:
+    """The split part of an evaluation's figure names (``train.metrics.evaluate`` adds
+    ``_reference`` for the evaluations against reference records)."""
+    return f"{split}_reference" if name.endswith("+reference") else split
+
+
+def _calibration_lines(metrics: dict, evals: dict) -> list:
+    """Each set's expected calibration error per task, with the validation split's
+    temperatures and without them, and its share of windows out of the training data's
+    ranges."""
+    rows = [(name, metrics[name]) for name in evals if "calibration" in metrics.get(name, {})]
+    if not rows:
+        return []
+    lines = ["", "Calibration (expected calibration error over 15 bins of the top probability; "
+             "temperatures fitted on the validation split, `train/calibration.py`) and the "
+             "windows flagged out of the training data's ranges (`train/ood.py`):", "",
+             "| evaluation set | " + " | ".join(f"{t} ECE (uncalibrated)" for t in TASKS)
+             + " | out of distribution |", "|---|" + "---|" * (len(TASKS) + 1)]
+    for name, m in rows:
+        cal = m["calibration"]
+        ood = m.get("out_of_distribution")
+        lines.append(f"| {name} | " + " | ".join(
+            f"{cal[t]['ece']:.3f} ({cal[t]['ece_uncalibrated']:.3f})" for t in TASKS)
+            + f" | {'' if ood is None else f'{ood:.1%}'} |")
+    return lines
 
 
 def _summary_lines(metrics: dict, evals: dict, cfg) -> list:
@@ -99,7 +128,7 @@ def _snr_lines(metrics: dict, evals: dict) -> list:
                 row.append("" if r is None else f"{r['fault_type_accuracy']:.2f} "
                            f"({r['windows']}; {r['called_healthy']:.2f})")
             lines.append(f"| {sev} | " + " | ".join(row) + " |")
-        lines += ["", f"![by SNR {name}](by_snr_{Path(p).stem}_{split}.png)"]
+        lines += ["", f"![by SNR {name}](by_snr_{Path(p).stem}_{_figure_split(name, split)}.png)"]
     return lines
 
 
@@ -148,40 +177,50 @@ def _monitor_words(cfg) -> str:
 
 
 def _target_lines(metrics: dict, evals: dict, cfg) -> list:
-    """report.md's section on the quality targets: each one, what was measured, met or not."""
+    """report.md's section on the quality targets: each one, what was measured, met or not;
+    a target whose set was not evaluated says so; and the CNN against the feature baseline on
+    every set."""
     targets = OmegaConf.select(cfg, "targets", default=None)
     if targets is None:
         return []
-    rows = []
-    test = metrics.get("test")
+    rows, missing = [], []
     base = metrics.get("baseline_fault_type_accuracy", {})
-    shifted = targets.get("shifted_set")
-    if test is not None:
-        for key, task, what in (("fault_type_accuracy", "fault_type", "accuracy"),
-                                ("severity_macro_f1", "severity", "macro_f1")):
-            if targets.get(key) is not None:
-                value = test[task][what]
-                rows.append((f"test: {task.replace('_', ' ')} {what.replace('_', '-')} >= "
-                             f"{targets[key]:g}", value, value >= targets[key]))
-    if shifted is not None and shifted in evals:
-        acc = metrics[shifted]["fault_type"]["accuracy"]
-        if targets.get("shifted_fault_type_accuracy") is not None:
-            goal = targets["shifted_fault_type_accuracy"]
-            rows.append((f"{shifted}: fault type accuracy >= {goal:g}", acc, acc >= goal))
-        if shifted in base:
-            rows.append((f"{shifted}: ahead of the feature baseline ({base[shifted]:.3f})", acc,
-                         acc > base[shifted]))
+    sets = {"": "test", "shifted_": targets.get("shifted_set"),
+            "heldout_": targets.get("heldout_set")}
+    for prefix, name in sets.items():
+        if name is None:
+            continue
+        for ref in ("", "reference_"):
+            tasks = [("fault_type", "accuracy")] + ([("severity", "macro_f1")] if not prefix
+                                                    else [])
+            for task, what in tasks:
+                key = f"{prefix}{ref}{task}_{'accuracy' if what == 'accuracy' else 'macro_f1'}"
+                goal = targets.get(key)
+                if goal is None:
+                    continue
+                label = (f"{name}{' + reference' if ref else ''}: {task.replace('_', ' ')} "
+                         f"{what.replace('_', '-')} >= {goal:g}")
+                set_name = f"{name}+reference" if ref else name
+                if set_name not in metrics:
+                    missing.append(label)
+                    continue
+                value = metrics[set_name][task][what]
+                rows.append((label, value, value >= goal))
+    for name in evals:
+        if name in base and name in metrics:
+            acc = metrics[name]["fault_type"]["accuracy"]
+            rows.append((f"{name}: fault type ahead of the feature baseline ({base[name]:.3f})",
+                         acc, acc > base[name]))
     lines = ["", "Against the project's quality targets (`targets` in the config):", "",
              "| target | measured | met |", "|---|---|---|"]
     lines += [f"| {name} | {value:.3f} | {'yes' if ok else '**no**'} |"
               for name, value, ok in rows]
-    if shifted is not None and shifted not in evals:
-        lines.append(f"| {shifted}: not evaluated (no data.extra_eval set of that stem) | | |")
+    lines += [f"| {label} | not evaluated (no such set{' with reference records' if '+' in label else ''}) | |"
+              for label in missing]
     if not all(ok for _, _, ok in rows):
         lines += [""] + [f"- {line}" for name in evals if name in metrics
                          for line in [fault_type_errors(name, metrics[name])] if line]
-        lines += ["", "Where such losses come from and what was tried: `docs/training.md`, "
-                  "section \"Model quality: where it stands and why\"."]
+        lines += ["", "Where such losses come from and what was tried: `docs/results.md`."]
     return lines
 
 

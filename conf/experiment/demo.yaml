@@ -1,0 +1,21 @@
+# @package _global_
+# The main job's recipe (`make demo`, the README's first command): the tooth-symmetry
+# classifier (model=tooth_cnn) on `broad` records of 3.5 s with the pinion's encoder and a
+# healthy reference record per instance (channels=[housing_acceleration,pinion_angle]
+# window_samples=65536 windows_per_instance=1 record_duration=3.5 reference.record=true),
+# trained against the references (withheld from a quarter of the windows, so that one model
+# diagnoses with and without), 30 epochs on a cosine schedule. The issue's quality targets are
+# measured with it (docs/results.md).
+#   python -m train experiment=demo data.path=outputs/demo/broad.h5 "data.extra_eval=[...]"
+defaults:
+  - override /model: tooth_cnn
+  - override /scheduler: cosine
+
+data:
+  reference: true
+  augment:
+    shift: 0            # the encoder's angle: no circular shift
+    snr_db: [10, 40]    # more noise draws on top of the records' own 3-30 dB
+trainer:
+  max_epochs: 30
+  patience: 30
