@@ -71,6 +71,8 @@ import numpy as np
 from scipy.special import ndtr
 
 from gearsim import Crack, ParameterError, simulate_batch
+from gearsim._io import atomic_write
+from gearsim._validation import check_output_file
 from gearsim.overrides import exit_on_parameter_error
 
 from .config import validate
@@ -386,8 +388,11 @@ def plot(d: dict, path) -> None:
     ax.set_ylabel("faulty windows")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        with atomic_write(path, what="--plot") as fh:
+            fig.savefig(fh, dpi=120, format=Path(path).suffix.lstrip(".").lower() or "png")
+    finally:
+        plt.close(fig)
 
 
 def _compose(overrides):
@@ -423,6 +428,11 @@ def main(argv=None) -> int:
                    "against the healthy variation in the synchronous averages, with and "
                    "without a reference record (datagen.contrast)")
     a = p.parse_args(argv)
+    if a.plot:  # checked before minutes of computation: a typo costs nothing
+        from .inspect import check_figure_path
+        check_figure_path(a.plot)
+    if a.json:
+        check_output_file("--json", a.json)
     cfg = _compose(a.overrides)
     if a.reference:
         from . import contrast
@@ -444,8 +454,9 @@ def main(argv=None) -> int:
             if isinstance(v, list):
                 return [finite(x) for x in v]
             return None if isinstance(v, float) and not math.isfinite(v) else v
-        Path(a.json).write_text(json.dumps({"overrides": a.overrides, "rows": finite(rows)},
-                                           indent=1, allow_nan=False))
+        with atomic_write(a.json, "w", what="--json") as fh:
+            fh.write(json.dumps({"overrides": a.overrides, "rows": finite(rows)}, indent=1,
+                                allow_nan=False))
     return 0
 
 

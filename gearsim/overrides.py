@@ -20,15 +20,19 @@ __all__ = ["apply_overrides", "exit_on_parameter_error"]
 
 
 def exit_on_parameter_error(fn):
-    """Decorate an entry point: a ParameterError becomes ``error: ...`` on stderr and exit 2."""
+    """Decorate an entry point: a ParameterError, an ``OSError`` (a file that cannot be read
+    or written) or a ``MemoryError`` becomes ``error: ...`` on stderr (one line,
+    :func:`gearsim._io.error_line`) and exit 2."""
     import functools
+
+    from ._io import error_line
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
-        except ParameterError as exc:
-            print(f"error: {exc}", file=sys.stderr)
+        except (ParameterError, OSError, MemoryError) as exc:
+            print(f"error: {error_line(exc)}", file=sys.stderr)
             sys.exit(2)
     return wrapper
 

@@ -170,6 +170,7 @@ def test_temperature_scaling_lowers_the_calibration_error_of_an_overconfident_mo
 
 
 def test_the_ood_flags_fire_on_a_constant_signal_a_huge_scale_and_another_sample_rate():
+    from train.integrity import scale_range, window_scales
     from train.ood import input_ranges, ood_flags
     channels = ["housing_acceleration", "pinion_angle"]
     fs, n = 20_000.0, 16384
@@ -180,15 +181,21 @@ def test_the_ood_flags_fire_on_a_constant_signal_a_huge_scale_and_another_sample
         x[0, 0] += rng.normal(0, 0.3, n).astype(np.float32)
         train.append(x[0] / x[0, 0].std() * np.array([[1.0], [1.0]], dtype=np.float32))
     ranges = input_ranges(train, channels, fs)
+    # the level against train.integrity's scales of the training windows (signal units:
+    # normalised windows times the checkpoint's std)
+    ck = {"std": [2.0, 1.0], "window_scale_range": scale_range(window_scales(2.0 * np.stack(train)))}
     like = train[3][None]
-    assert ood_flags(like, channels, fs, ranges) == [[]]
+    assert ood_flags(like, channels, fs, ranges, ck) == [[]]
     constant = like.copy()
     constant[0, 0] = 0.25
-    assert any("level" in r for r in ood_flags(constant, channels, fs, ranges)[0])
+    assert any("level" in r for r in ood_flags(constant, channels, fs, ranges, ck)[0])
     huge = like.copy()
     huge[0, 0] *= 1e38
-    assert any("level" in r for r in ood_flags(huge, channels, fs, ranges)[0])
-    assert any("sample rate" in r for r in ood_flags(like, channels, 48_000.0, ranges)[0])
+    assert any("level" in r for r in ood_flags(huge, channels, fs, ranges, ck)[0])
+    quiet = like.copy()
+    quiet[0, 0] *= 0.3  # a factor 3.3 below the quietest training window
+    assert any("level" in r for r in ood_flags(quiet, channels, fs, ranges, ck)[0])
+    assert any("sample rate" in r for r in ood_flags(like, channels, 48_000.0, ranges, ck)[0])
     slow, _ = encoder_window({26: 1.0, 52: 0.5}, rpm=400, n=n, chirp=0.0)
     assert any("speed" in r for r in ood_flags(slow, channels, fs, ranges)[0])
     # another spectrum: white noise where the training windows are two mesh tones

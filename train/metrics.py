@@ -15,34 +15,45 @@ from omegaconf import OmegaConf
 
 from datagen.schema import CLASS_NAMES, DatasetError, check_dataset
 from gearsim import ParameterError
+from gearsim._io import WriteError, describe_os_error
 
 from .checkpoint import load_checkpoint, set_eval_turns
-from .checks import _device
-from .data import (SIZE_TARGETS, TASKS, GearWindows, _loader, _to, fault_size_targets,
-                   instance_column, pair_teeth, split_indices)
+from .checks import ANGLE_CHANNELS, _device
+from .data import (SIZE_TARGETS, TASKS, GearWindows, _batch_size, _loader, _to,
+                   fault_size_targets, instance_column, pair_teeth, split_indices)
+from .integrity import check_finite_outputs, check_inputs
 from .datasets import _same_file, generation_seed
 from .report import _plot_by_snr, _plot_confusion, _write_predictions
 
 
-def _logits(model, loader, device, ood=None):
+def _logits(model, loader, device, ood=None, where="the model", scales=None):
     """Every window's logits per task (and the fault-size head's outputs), the true labels
     and, with ``ood`` (``(channels, sample_rate, ranges)`` of :func:`train.ood.ood_flags`),
-    each raw window's out-of-distribution reasons."""
+    each raw window's out-of-distribution reasons. The model's outputs must be finite
+    (:func:`train.integrity.check_finite_outputs`: a broken model is an error naming
+    ``where``, not a column of class 0). ``scales``, a list, gets each batch's window
+    standard deviations and means per channel in normalised units."""
     model.eval()
     logits = {t: [] for t in TASKS}
     truth = {t: [] for t in TASKS}
     sizes, flags = [], []
+    seen = 0
     with torch.no_grad():
         for x, y in loader:
+            raw = x.get("signal") if isinstance(x, dict) else x
+            if scales is not None and isinstance(raw, torch.Tensor):
+                scales.append((raw.double().std(dim=-1, unbiased=False).numpy(),
+                               raw.double().mean(dim=-1).numpy()))
             out = model(_to(x, device))
+            check_finite_outputs(out, where, seen)
+            seen += _batch_size(x)
             for t in TASKS:
                 logits[t].append(out[t].float().cpu())
                 truth[t].append(y[t])
             if "fault_size" in out:
                 sizes.append(out["fault_size"].float().cpu())
-            if ood is not None:
+            if ood is not None and raw is not None:
                 from .ood import ood_flags
-                raw = x["signal"] if isinstance(x, dict) else x
                 flags += ood_flags(raw.numpy(), *ood)
     out = {t: torch.cat(logits[t]).numpy() for t in TASKS}
     if sizes:
@@ -50,11 +61,12 @@ def _logits(model, loader, device, ood=None):
     return out, {t: torch.cat(truth[t]).numpy() for t in TASKS}, flags
 
 
-def _predict(model, loader, device, temperature=None):
+def _predict(model, loader, device, temperature=None, where="the model"):
     """Predicted classes, class probabilities (the logits over the task's ``temperature``,
-    a dict; 1 where not given) and the true labels of every window of ``loader``."""
+    a dict; 1 where not given) and the true labels of every window of ``loader``; the
+    outputs must be finite (:func:`_logits`)."""
     from .calibration import softmax
-    logits, truth, _ = _logits(model, loader, device)
+    logits, truth, _ = _logits(model, loader, device, where=where)
     temperature = temperature or {}
     probs = {t: softmax(logits[t], temperature.get(t, 1.0)) for t in TASKS}
     if "fault_size" in logits:  # a model with the fault-size head: its estimates ride along
@@ -164,15 +176,24 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
         raise ParameterError(f"out_dir={out_dir} is a file, not a directory")
     set_eval_turns([m for m, _ in models], eval_turns, paths)
+    notes = []
     for c, (model, ck) in zip(paths, models):
         _check_reads(ck, c, info, path)
         ds = GearWindows(path, idx, ck["mean"], ck["std"], reference=use_reference)
         ranges = ck.get("input_ranges") if flags is None else None
+        scales = []
         logits, truth, member_flags = _logits(
             model.to(device), _loader(ds, batch_size, False, 0, 0), device,
-            (info["channels"], info["sample_rate"], ranges) if ranges else None)
+            (info["channels"], info["sample_rate"], ranges, ck) if ranges else None,
+            f"checkpoint {c} on {path}", scales)
         if ranges:
             flags = member_flags
+        std = np.asarray(ck["std"])[None, :]  # back in the signals' units
+        raw_scales = np.concatenate([s for s, _ in scales]) * std
+        means = np.concatenate([m for _, m in scales]) * std + np.asarray(ck["mean"])[None, :]
+        angles = [i for i, n in enumerate(info["channels"]) if n in ANGLE_CHANNELS]
+        notes += [f"{path} against checkpoint {c}: {w}" for w in
+                  check_inputs(raw_scales, ck, f"{path} [{split}]", skip=angles, means=means)]
         temperature = ck.get("temperature_reference" if use_reference else "temperature") or {}
         probs = {t: softmax(logits[t], temperature.get(t, 1.0)) for t in TASKS}
         raw = {t: softmax(logits[t]) for t in TASKS}
@@ -199,6 +220,10 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     arrangement = _window_arrangements(path, idx)
     if arrangement is not None:
         m["by_arrangement"] = _by_arrangement(pred, truth, arrangement)
+    for note in notes:
+        warnings.warn(note, stacklevel=2)
+    if notes:
+        m["warnings"] = notes
     if out_dir is not None:
         _write_evaluation(Path(out_dir), m, path, split + ("_reference" if use_reference else ""),
                           idx, pred, {t: summed[t] / k for t in TASKS}, truth)
@@ -253,7 +278,10 @@ def _write_evaluation(out_dir: Path, m: dict, path, split, idx, pred, probs, tru
     """An evaluation's files in ``out_dir``: every window's predictions and probabilities
     (CSV), the confusion matrices and, where the dataset has SNRs, the accuracy by SNR
     (figures)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise WriteError(f"cannot make out_dir {describe_os_error(exc, out_dir)}") from None
     _write_predictions(out_dir / f"predictions_{Path(path).stem}_{split}.csv", path, idx,
                        pred, probs, truth)
     _plot_confusion(m, out_dir / f"confusion_{Path(path).stem}_{split}.png",

@@ -1,6 +1,8 @@
-"""Is a recording like the training data? The ranges a checkpoint saw (:func:`input_ranges`)
-and the flags of a window outside them (:func:`ood_flags`): another sample rate, a level
-(window RMS) outside the training windows' by more than :data:`LEVEL_FACTOR`, a speed outside
+"""Is a recording like the training data? The ranges a checkpoint saw (:func:`input_ranges`,
+and :mod:`train.integrity`'s ``window_scale_range``) and the flags of a window outside them
+(:func:`ood_flags`): another sample rate, a level (the window's standard deviation, in the
+signal's unit) outside the training windows' ``window_scale_range`` by more than
+:data:`LEVEL_FACTOR`, a speed outside
 the training speeds by more than :data:`SPEED_MARGIN`, or a spectrum whose shape lies further
 from the training windows' than all but :data:`SPECTRUM_QUANTILE` of them.
 
@@ -9,7 +11,9 @@ standardised window's power (the transfer path, the sensor and the noise's colou
 its distance to the training windows is the RMS over the bands of each band's z-score against
 the training windows' mean and standard deviation, and the limit is the training windows' own
 :data:`SPECTRUM_QUANTILE` quantile of that distance times :data:`SPECTRUM_MARGIN`. A flag says
-the answer is an extrapolation, not that it is wrong; ``train.predict`` prints it.
+the answer is an extrapolation, not that it is wrong; ``train.predict`` prints it. (A
+constant channel, or one :data:`train.integrity.FAR_OUTSIDE` times beyond the range, is refused
+before by :func:`train.integrity.check_inputs`; the flags say the same of single windows.)
 """
 
 from __future__ import annotations
@@ -66,17 +70,15 @@ def window_features(x, channels, sample_rate: float) -> dict:
 
 def input_ranges(windows, channels, sample_rate: float) -> dict:
     """The ranges of the training windows ``windows`` (an iterable of normalised windows
-    (channels, samples)) that :func:`ood_flags` checks against, as plain data for a
-    checkpoint."""
+    (channels, samples)) that :func:`ood_flags` checks against besides the level (the speeds
+    and the spectrum's shape), as plain data for a checkpoint."""
     feats = [window_features(np.asarray(w)[None], channels, sample_rate) for w in windows]
-    log_rms = np.concatenate([f["log_rms"] for f in feats])
     bands = np.concatenate([f["bands"] for f in feats])
     rpm = np.concatenate([f["rpm"] for f in feats])
     mean, std = bands.mean(axis=0), bands.std(axis=0) + 1e-3
     dist = _spectrum_distance(bands, mean, std)
     finite = rpm[np.isfinite(rpm)]
     return {"sample_rate": float(sample_rate), "channels": list(channels),
-            "log_rms_min": log_rms.min(axis=0).tolist(), "log_rms_max": log_rms.max(axis=0).tolist(),
             "rpm": [float(finite.min()), float(finite.max())] if finite.size else None,
             "band_mean": mean.tolist(), "band_std": std.tolist(),
             "spectrum_limit": float(np.quantile(dist, SPECTRUM_QUANTILE) * SPECTRUM_MARGIN)}
@@ -88,10 +90,12 @@ def _spectrum_distance(bands, mean, std):
     return np.sqrt(np.mean(z ** 2, axis=(-2, -1)))
 
 
-def ood_flags(x, channels, sample_rate: float, ranges: dict) -> list:
+def ood_flags(x, channels, sample_rate: float, ranges: dict, checkpoint=None) -> list:
     """For each window of ``x`` (normalised as the model reads it) the reasons it lies outside
-    the training data's ``ranges`` (:func:`input_ranges`): a list per window, empty where it
-    lies inside. A window that is not finite, or constant, is outside by its level."""
+    the training data's ``ranges`` (:func:`input_ranges`) and, where ``checkpoint`` (a dict)
+    holds them, outside its training windows' scales (``window_scale_range``, in the
+    signal's unit; ``std``, the normalisation): a list per window, empty where it lies inside.
+    A window that is not finite, or constant, is outside by its level."""
     n = np.asarray(x).shape[0]
     out = [[] for _ in range(n)]
     if abs(float(sample_rate) - ranges["sample_rate"]) > 1e-9 * ranges["sample_rate"]:
@@ -99,18 +103,21 @@ def ood_flags(x, channels, sample_rate: float, ranges: dict) -> list:
             r.append(f"sample rate {float(sample_rate):g} Hz, trained at "
                      f"{ranges['sample_rate']:g} Hz")
     f = window_features(x, channels, sample_rate)
-    lo = np.asarray(ranges["log_rms_min"]) - math.log10(LEVEL_FACTOR)
-    hi = np.asarray(ranges["log_rms_max"]) + math.log10(LEVEL_FACTOR)
-    vib = [c for c in channels if c not in ANGLE_CHANNELS]
+    vib = [i for i, c in enumerate(channels) if c not in ANGLE_CHANNELS]
+    known = (checkpoint or {}).get("window_scale_range")
+    if known is not None:
+        std = np.asarray(checkpoint["std"], dtype=np.float64).reshape(-1)
+        for i in range(n):
+            for j, c in enumerate(vib):
+                lo, hi = known[c]
+                with np.errstate(over="ignore", invalid="ignore"):
+                    s = 10.0 ** f["log_rms"][i, j] * std[c]
+                if not np.isfinite(s) or not lo / LEVEL_FACTOR <= s <= hi * LEVEL_FACTOR:
+                    level = "not finite" if not np.isfinite(s) else f"{s:.3g}"
+                    out[i].append(f"{channels[c]}: level {level} outside the training "
+                                  f"windows' {lo:.3g}-{hi:.3g} by more than a factor "
+                                  f"{LEVEL_FACTOR:g}")
     for i in range(n):
-        for j, name in enumerate(vib):
-            v = f["log_rms"][i, j]
-            if not np.isfinite(v) or v < lo[j] or v > hi[j]:
-                level = "not finite" if not np.isfinite(v) else f"{10 ** v:.3g}"
-                out[i].append(f"{name}: level {level} (normalised RMS) outside the training "
-                              f"windows' {10 ** ranges['log_rms_min'][j]:.3g}-"
-                              f"{10 ** ranges['log_rms_max'][j]:.3g} by more than a factor "
-                              f"{LEVEL_FACTOR:g}")
         rpm, known = f["rpm"][i], ranges.get("rpm")
         if known and np.isfinite(rpm) and not (known[0] * (1 - SPEED_MARGIN) <= rpm
                                                <= known[1] * (1 + SPEED_MARGIN)):
