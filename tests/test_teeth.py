@@ -241,3 +241,18 @@ def test_the_tooth_model_trains_with_references_calibrates_and_evaluates_both_wa
     assert "out_of_distribution" in auto
     report = (out / "report.md").read_text()
     assert "test+reference" in report and "Calibration" in report
+    # predict against a healthy recording: the window of the record and of its instance's
+    # reference, as NPY files (channels, samples); calibrated probabilities, OOD checked
+    import h5py
+    from train.predict import predict_recording
+    with h5py.File(reference_dataset, "r") as f:
+        np.save(tmp_path / "rec.npy", f["signals"][0].astype(np.float64))
+        np.save(tmp_path / "healthy.npy", f["reference/signals"][0].astype(np.float64))
+    with_ref = predict_recording(out / "best.pt", tmp_path / "rec.npy", 20_000.0,
+                                 reference=tmp_path / "healthy.npy")
+    plain = predict_recording(out / "best.pt", tmp_path / "rec.npy", 20_000.0)
+    assert with_ref["reference"] and not plain["reference"]
+    assert with_ref["ood_checked"] and len(with_ref["ood"]) == with_ref["windows"] == 1
+    for r in (with_ref, plain):
+        p = r["aggregate"]["fault_type"]["probabilities"]
+        assert sum(p.values()) == pytest.approx(1.0, abs=1e-6)

@@ -32,15 +32,22 @@ def test_train_writes_metrics_report_and_safe_checkpoints(dataset, tmp_path):
     assert m["baseline_fault_type_accuracy"]["test"] == test["fault_type_accuracy"]["test"]
     assert (tmp_path / "a" / "metrics.json").exists() and (tmp_path / "a" / "report.md").exists()
     saved = json.loads((tmp_path / "a" / "metrics.json").read_text())
-    # the clean tiny set has no SNR column: no breakdown by SNR, but one by arrangement
-    assert set(saved["test"]) == {"fault_type", "severity", "location", "by_arrangement"}
+    # the clean tiny set has no SNR column: no breakdown by SNR, but one by arrangement; the
+    # calibration errors, whether it was read against references (not: none in the set) and
+    # the share of windows out of the training data's ranges
+    assert set(saved["test"]) == {"fault_type", "severity", "location", "by_arrangement",
+                                  "calibration", "reference", "out_of_distribution"}
+    assert saved["test"]["reference"] is False
+    assert 0.0 <= saved["test"]["out_of_distribution"] <= 1.0
     for task in ("fault_type", "severity", "location"):
         accuracy_is_the_confusion_trace(m["test"][task])
     report = (tmp_path / "a" / "report.md").read_text()
     acc = m["test"]["fault_type"]["accuracy"]
-    assert (f"| test: fault type accuracy >= 0.99 | {acc:.3f} | "
-            f"{'yes' if acc >= 0.99 else '**no**'} |") in report
-    assert "rig_shifted: not evaluated" in report   # no extra_eval set of that stem
+    assert (f"| test: fault type accuracy >= 0.95 | {acc:.3f} | "
+            f"{'yes' if acc >= 0.95 else '**no**'} |") in report
+    # no extra_eval set of those stems
+    assert "| rig_shifted: fault type accuracy >= 0.85 | not evaluated" in report
+    assert "| rig_heldout + reference: fault type accuracy >= 0.95 | not evaluated" in report
     from train.report import fault_type_errors      # a target missed: where the errors lie
     assert fault_type_errors("test", m["test"]) in report
     ck = torch.load(tmp_path / "a" / "best.pt", weights_only=True)

@@ -7,5 +7,5 @@ augment:
   gain: 0.1               # max relative gain change
   shift: 256              # max circular shift (samples)
 train_windows: null       # a number: train on a seeded random subset of that many training windows
-                          # (nested for one seed; learning curves, docs/training.md)
+                          # (nested for one seed; learning curves)
 extra_eval: []            # further datasets evaluated whole, e.g. a rig_shifted file

@@ -1,10 +1,10 @@
 # @package _global_
-# The main job's recipe (`make demo`, the README's first command): the synchronous-average
+# The synchronous-average recipe (model=tsa_cnn, the row to beat in docs/results.md): the synchronous-average
 # classifier on `rig` records of 3.5 s with the pinion's encoder
 # (channels=[housing_acceleration,pinion_angle] window_samples=65536 windows_per_instance=1
 # record_duration=3.5), noise at an SNR drawn from 0-30 dB per window for the noisier
 # rig_shifted domain, 45 epochs on a cosine schedule. The issue's quality targets are measured
-# with it (docs/training.md, "Model quality").
+# with it (docs/results.md).
 #   python -m train experiment=rig_demo data.path=outputs/demo/rig.h5 "data.extra_eval=[...]"
 defaults:
   - override /model: tsa_cnn
