@@ -17,7 +17,7 @@ RECORDS := "channels=[housing_acceleration,pinion_angle]" window_samples=$(WINDO
 # trained on its cached averages (train/cache.py) with the recipe conf/experiment/demo.yaml
 TRAINING := experiment=demo
 
-.PHONY: setup demo test test-fast bench validation
+.PHONY: setup demo full test test-fast bench validation
 
 setup:
 	@bash scripts/setup.sh
@@ -33,6 +33,16 @@ demo: setup
 	$(PY) -m datagen.inspect $(OUT)/$(TRAIN_DOMAIN).h5 --plot $(OUT)/$(TRAIN_DOMAIN)_examples.png
 	$(PY) -m train data.path=$(OUT)/$(TRAIN_DOMAIN).h5 $(TRAINING) "data.extra_eval=[$(OUT)/rig_shifted.h5,$(OUT)/rig_heldout.h5]" output_dir=$(OUT)/train trainer.resume=false
 	@echo "demo outputs in $(OUT)/ (report: $(OUT)/train/report.md)"
+
+# the full recipe (conf/experiment/full.yaml; about 1.5 hours on 2 cores): more records and
+# epochs than the demo, the same sets
+FULL_OUT ?= outputs/full
+full: setup
+	@mkdir -p $(FULL_OUT)
+	$(PY) -m datagen out=$(FULL_OUT)/broad.h5 n_instances=2000 workers=2 seed=0 domain=broad $(RECORDS) progress=false overwrite=true
+	$(PY) -m datagen out=$(FULL_OUT)/rig_shifted.h5 n_instances=300 workers=2 seed=1 domain=rig_shifted $(RECORDS) progress=false overwrite=true
+	$(PY) -m datagen out=$(FULL_OUT)/rig_heldout.h5 n_instances=300 workers=2 seed=2 domain=rig_heldout $(RECORDS) progress=false overwrite=true
+	$(PY) -m train data.path=$(FULL_OUT)/broad.h5 experiment=full "data.extra_eval=[$(FULL_OUT)/rig_shifted.h5,$(FULL_OUT)/rig_heldout.h5]" output_dir=$(FULL_OUT)/train trainer.resume=false
 
 # the suite on both cores (pytest-xdist; TEST_WORKERS=0 runs it in one process)
 TEST_WORKERS ?= 2

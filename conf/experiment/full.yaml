@@ -1,20 +1,25 @@
 # @package _global_
-# The full recipe (up to 2 hours on 2 cores, docs/results.md): the tooth-symmetry classifier
-# at its default width on `broad` records of 3.5 s with references, as experiment=demo
-# otherwise, 40 epochs. Its datasets (docs/results.md, "Commands"): 3000 `broad` instances
-# for training, 300 `rig_shifted` and 300 `rig_heldout` ones of other seeds, all with
-# references.
+# The full recipe (`make full`, about 1.5 hours on 2 cores from the demo's rates;
+# docs/results.md): the tooth-symmetry classifier on 2000 `broad` records of 3.5 s with
+# references, 300 `rig_shifted` and 300 `rig_heldout` ones of other seeds, 30 epochs, at the
+# demo's width (16: the default width 32 costs 2.5 times a step, about 2.7 hours for these
+# records on one core).
 #   python -m train experiment=full data.path=outputs/full/broad.h5 \
 #     "data.extra_eval=[outputs/full/rig_shifted.h5,outputs/full/rig_heldout.h5]"
 defaults:
   - override /model: tooth_cnn
   - override /scheduler: cosine
 
+model:
+  width: 16
+  embedding: 32
+  hidden: 64
 data:
   reference: true
   augment:
     shift: 0
     snr_db: [10, 40]
 trainer:
-  max_epochs: 40
-  patience: 40
+  max_epochs: 30
+  patience: 30
+  noise_realisations: 2
