@@ -1,19 +1,15 @@
 # @package _global_
-# The full recipe (`make full`, about 1.5 hours on 2 cores from the demo's rates;
-# docs/results.md): the tooth-symmetry classifier on 2000 `broad` records of 3.5 s with
-# references, 300 `rig_shifted` and 300 `rig_heldout` ones of other seeds, 30 epochs, at the
-# demo's width (16: the default width 32 costs 2.5 times a step, about 2.7 hours for these
-# records on one core).
+# The full recipe (`make full`; about 2 hours on 2 cores, estimated from the ablation's rates
+# in docs/results.md): the tooth-symmetry classifier at its default width
+# (32: 8 points of validation fault type ahead of the demo's 16 in the ablation) on 2000
+# `broad` records of 3.5 s with references, 300 `rig_shifted` and 300 `rig_heldout` ones of
+# other seeds, 30 epochs.
 #   python -m train experiment=full data.path=outputs/full/broad.h5 \
 #     "data.extra_eval=[outputs/full/rig_shifted.h5,outputs/full/rig_heldout.h5]"
 defaults:
   - override /model: tooth_cnn
   - override /scheduler: cosine
 
-model:
-  width: 16
-  embedding: 32
-  hidden: 64
 data:
   reference: true
   augment:
