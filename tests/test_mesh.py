@@ -180,14 +180,13 @@ def test_components_and_outputs(tmp_path, validation_pair):
     assert np.allclose(data[:, 1], r.stiffness, rtol=1e-9)
     import matplotlib
     matplotlib.use("Agg")
-    ax = r.plot()
-    ax.figure.savefig(tmp_path / "k.png")
+    assert r.plot(tmp_path / "k.png") == tmp_path / "k.png"
     assert (tmp_path / "k.png").stat().st_size > 1000
 
 
 @pytest.mark.parametrize("preset", ["seed_dynamics", "seed_validation"])
 def test_healthy_interpolant_equals_the_energy_integrals(preset):
-    from gearsim.mesh import _healthy_table, _pair_compliances, _pair_compliances_direct
+    from gearsim.pair_compliance import _healthy_table, _pair_compliances, _pair_compliances_direct
 
     pair = gearsim.preset(preset)
     assert _healthy_table(pair, "improved", 24) is not None
