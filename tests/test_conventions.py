@@ -139,3 +139,42 @@ def test_hydra_writes_under_outputs_or_nowhere(name):
         assert run_dir.startswith("outputs/")
     sweep = OmegaConf.to_container(h.sweep, resolve=False)["dir"]
     assert sweep.startswith("outputs/") or name in ("evaluate", "predict")
+
+
+def test_a_training_epoch_shows_its_batches_and_learns(capsys):
+    """The in-epoch progress bar reports every batch on stderr (rank 0), and the epoch's
+    summed loss is what the model's cross-entropies add up to."""
+    import torch
+
+    from train.data import CLASS_COUNTS, TASKS
+    from train.loop import _train_epoch
+
+    class Toy(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.heads = torch.nn.ModuleDict({t: torch.nn.Linear(4, n)
+                                              for t, n in CLASS_COUNTS.items()})
+
+        def forward(self, x):
+            return {t: head(x) for t, head in self.heads.items()}
+
+    torch.manual_seed(0)
+    x = torch.randn(24, 4)
+    y = {t: torch.randint(0, n, (24,)) for t, n in CLASS_COUNTS.items()}
+    loader = [(x[i:i + 8], {t: v[i:i + 8] for t, v in y.items()}) for i in range(0, 24, 8)]
+    model = Toy()
+    weights = ({t: 1.0 for t in TASKS}, 0.0)
+    with torch.no_grad():
+        first = sum(torch.nn.functional.cross_entropy(model(x[:8])[t], y[t][:8]) for t in TASKS)
+    optimizer = torch.optim.SGD(model.parameters(), lr=0.0)  # lr 0: the loss is the model's
+    total, seen = _train_epoch(model, loader, optimizer, weights, "cpu", 3, progress=True)
+    err = capsys.readouterr().err
+    assert "epoch 3" in err and "/3 [" in err  # the bar counts the loader's 3 batches
+    assert seen == 24
+    with torch.no_grad():
+        expected = sum(8 * sum(torch.nn.functional.cross_entropy(model(xb)[t], yb[t])
+                               for t in TASKS) for xb, yb in loader)
+    assert abs(total - float(expected)) < 1e-4 * float(expected)
+    assert float(first) > 0
+    _train_epoch(model, loader, optimizer, weights, "cpu", 4, progress=False)
+    assert "epoch 4" not in capsys.readouterr().err

@@ -24,6 +24,7 @@ import time
 import numpy as np
 import torch
 from torch.utils.data import Dataset
+from tqdm.auto import tqdm
 
 from gearsim import ParameterError
 
@@ -59,6 +60,8 @@ class CachedFrontEnd(Dataset):
         Windows per front-end batch while building the cache.
     device : torch.device
         Where the front end runs; the cache is kept in host memory.
+    progress : bool
+        A tqdm bar on stderr over the batches while the cache is built.
 
     Where ``windows`` carries reference records (``GearWindows(reference=True)``), their
     front ends are cached too, with noise records and per-epoch draws of their own, and each
@@ -67,7 +70,7 @@ class CachedFrontEnd(Dataset):
     """
 
     def __init__(self, model, windows: GearWindows, augment=None, seed=0, realisations=4,
-                 batch_size=32, device="cpu"):
+                 batch_size=32, device="cpu", progress=False):
         if windows.augment:
             raise ValueError("CachedFrontEnd needs windows without augmentation of their own")
         self._combine = type(model).from_front_end
@@ -84,6 +87,7 @@ class CachedFrontEnd(Dataset):
         self.epoch = 0
         free = np.flatnonzero(~windows.fixed)
         t0 = time.perf_counter()
+        self.progress = bool(progress)
         self.parts, self.mean_square = self._build(model, windows.window, len(windows), free,
                                                    batch_size, device, 0)
         self.reference = bool(getattr(windows, "reference", False))
@@ -103,7 +107,10 @@ class CachedFrontEnd(Dataset):
         model_was_training = model.training
         model.eval()
         with torch.no_grad():
-            for start in range(0, n, batch_size):
+            starts = tqdm(range(0, n, batch_size), desc="caching the front end",
+                          unit="batch", leave=False, mininterval=1.0,
+                          disable=not self.progress)
+            for start in starts:
                 idx = range(start, min(start + batch_size, n))
                 x = torch.from_numpy(np.stack([window(i) for i in idx]))
                 mean_square[start:start + len(idx)] = x[:, free].double().pow(2).mean(-1).numpy()

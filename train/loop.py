@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
+from tqdm.auto import tqdm
 
 from datagen.schema import CLASS_NAMES, SCHEMA_VERSION, check_dataset
 from gearsim import ParameterError
@@ -352,7 +353,7 @@ def _epochs(cfg, ctx, model, optimizer, scheduler, data: _Data, state: TrainingS
                          cfg.data.num_workers, cfg.seed + epoch,
                          ctx.train_sampler(data.train, cfg.seed, epoch))
         total, seen = ctx.sum(*_train_epoch(model, loader, optimizer, loss_weights, device,
-                                            epoch))
+                                            epoch, progress=ctx.is_main))
         check_weights(ctx.unwrap(model), epoch, lr)  # before they are validated or saved
         t_train += time.perf_counter() - t0
         n_train += len(data.train)
@@ -379,14 +380,17 @@ def _epochs(cfg, ctx, model, optimizer, scheduler, data: _Data, state: TrainingS
     return t_train, n_train
 
 
-def _train_epoch(model, loader, optimizer, loss_weights, device, epoch=0):
+def _train_epoch(model, loader, optimizer, loss_weights, device, epoch=0,
+                 progress=False):
     """One pass over ``loader``: the summed loss and the number of windows (this rank's).
     A non-finite loss or gradient stops it (:class:`train.integrity.TrainingDiverged`)
-    before the optimiser steps."""
+    before the optimiser steps. ``progress``: a tqdm bar over the batches on stderr."""
     weights, size_weight = loss_weights
     loss_fn = torch.nn.CrossEntropyLoss()
     total, seen = 0.0, 0
-    for batch, (x, y) in enumerate(loader):
+    batches = tqdm(loader, desc=f"epoch {epoch}", unit="batch", leave=False, mininterval=1.0,
+                   disable=not progress)
+    for batch, (x, y) in enumerate(batches):
         x = _to(x, device)
         out = model(x)
         loss = sum(weights[t] * loss_fn(out[t], y[t].to(device)) for t in TASKS
@@ -511,8 +515,10 @@ def _cached(cfg, model, train_ds, val_ds, augment, angles, device, ctx):
                         fixed_channels=angles, fault_sizes=train_ds.labels.get("fault_size"),
                         reference=train_ds.reference)
     cached_train = CachedFrontEnd(model, plain, augment, cfg.seed,
-                                  cfg.trainer.get("noise_realisations", 4), device=device)
-    cached_val = CachedFrontEnd(model, val_ds, None, cfg.seed, 0, device=device)
+                                  cfg.trainer.get("noise_realisations", 4), device=device,
+                                  progress=ctx.is_main)
+    cached_val = CachedFrontEnd(model, val_ds, None, cfg.seed, 0, device=device,
+                                progress=ctx.is_main)
     if ctx.is_main:
         print(f"front end cached: {len(cached_train)} training and {len(cached_val)} validation "
               f"windows in {cached_train.build_seconds + cached_val.build_seconds:.1f} s, "
