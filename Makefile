@@ -27,9 +27,9 @@ demo: setup
 	$(PY) -m gearsim tvms --preset seed_validation --summary --plot $(OUT)/tvms_seed_validation.png --csv $(OUT)/tvms_seed_validation.csv | tee $(OUT)/summary_seed_validation.json
 	$(PY) -m gearsim tvms --preset seed_dynamics --faults examples/faults_seed_dynamics.yaml --summary --plot $(OUT)/tvms_seed_dynamics_faults.png | tee $(OUT)/summary_seed_dynamics_faults.json
 	$(PY) -m gearsim simulate --preset seed_dynamics --faults examples/faults_seed_dynamics.yaml --duration 1 --summary --plot $(OUT)/vibration_seed_dynamics_faults.png | tee $(OUT)/summary_vibration.json
-	$(PY) -m datagen out=$(OUT)/$(TRAIN_DOMAIN).h5 n_instances=$(TRAIN_INSTANCES) workers=2 seed=0 domain=$(TRAIN_DOMAIN) $(RECORDS) progress=false overwrite=true
-	$(PY) -m datagen out=$(OUT)/rig_shifted.h5 n_instances=$(SHIFTED_INSTANCES) workers=2 seed=1 domain=rig_shifted $(RECORDS) progress=false overwrite=true
-	$(PY) -m datagen out=$(OUT)/rig_heldout.h5 n_instances=$(HELDOUT_INSTANCES) workers=2 seed=2 domain=rig_heldout $(RECORDS) progress=false overwrite=true
+	$(PY) -m datagen out=$(OUT)/$(TRAIN_DOMAIN).h5 n_instances=$(TRAIN_INSTANCES) workers=2 seed=0 domain=$(TRAIN_DOMAIN) $(RECORDS) overwrite=true
+	$(PY) -m datagen out=$(OUT)/rig_shifted.h5 n_instances=$(SHIFTED_INSTANCES) workers=2 seed=1 domain=rig_shifted $(RECORDS) overwrite=true
+	$(PY) -m datagen out=$(OUT)/rig_heldout.h5 n_instances=$(HELDOUT_INSTANCES) workers=2 seed=2 domain=rig_heldout $(RECORDS) overwrite=true
 	$(PY) -m datagen.inspect $(OUT)/$(TRAIN_DOMAIN).h5 --plot $(OUT)/$(TRAIN_DOMAIN)_examples.png
 	$(PY) -m train data.path=$(OUT)/$(TRAIN_DOMAIN).h5 $(TRAINING) "data.extra_eval=[$(OUT)/rig_shifted.h5,$(OUT)/rig_heldout.h5]" output_dir=$(OUT)/train trainer.resume=false
 	@echo "demo outputs in $(OUT)/ (report: $(OUT)/train/report.md)"
@@ -39,9 +39,9 @@ demo: setup
 FULL_OUT ?= outputs/full
 full: setup
 	@mkdir -p $(FULL_OUT)
-	$(PY) -m datagen out=$(FULL_OUT)/broad.h5 n_instances=2000 workers=2 seed=0 domain=broad $(RECORDS) progress=false overwrite=true
-	$(PY) -m datagen out=$(FULL_OUT)/rig_shifted.h5 n_instances=300 workers=2 seed=1 domain=rig_shifted $(RECORDS) progress=false overwrite=true
-	$(PY) -m datagen out=$(FULL_OUT)/rig_heldout.h5 n_instances=300 workers=2 seed=2 domain=rig_heldout $(RECORDS) progress=false overwrite=true
+	$(PY) -m datagen out=$(FULL_OUT)/broad.h5 n_instances=2000 workers=2 seed=0 domain=broad $(RECORDS) overwrite=true
+	$(PY) -m datagen out=$(FULL_OUT)/rig_shifted.h5 n_instances=300 workers=2 seed=1 domain=rig_shifted $(RECORDS) overwrite=true
+	$(PY) -m datagen out=$(FULL_OUT)/rig_heldout.h5 n_instances=300 workers=2 seed=2 domain=rig_heldout $(RECORDS) overwrite=true
 	$(PY) -m train data.path=$(FULL_OUT)/broad.h5 experiment=full "data.extra_eval=[$(FULL_OUT)/rig_shifted.h5,$(FULL_OUT)/rig_heldout.h5]" output_dir=$(FULL_OUT)/train trainer.resume=false
 
 # the suite on both cores (pytest-xdist; TEST_WORKERS=0 runs it in one process)

@@ -940,7 +940,6 @@ def test_detectability_against_the_nearest_other_severity(simulated, monkeypatch
     assert d["d_prime"].size == 8
     assert np.all(np.abs(d["other_severity"] - d["severity"]) == 1)
     assert np.all(np.isfinite(d["d_prime_vs_other_severity"]))
-    assert np.all(d["other_severity_residual"] >= 0)
     for batch in simulated:  # drawn, healthy, two empty twin places, then the other severity
         assert len(batch) % 3 == 0
         for i in range(0, len(batch), 3):

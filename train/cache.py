@@ -24,7 +24,7 @@ import time
 import numpy as np
 import torch
 from torch.utils.data import Dataset
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from gearsim import ParameterError
 

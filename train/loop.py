@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from datagen.schema import CLASS_NAMES, SCHEMA_VERSION, check_dataset
 from gearsim import ParameterError
