@@ -13,6 +13,7 @@ import numpy as np
 
 from .._validation import ParameterError, check_finite, check_integer, check_nonnegative, check_positive
 from ..geometry import GearPair
+from ..hertz import HERTZ_LAWS
 from ..presets import OPERATING_POINTS
 from .grid import ACCURATE_STEP, STABLE_STEP, _angle_grid, _continuous_nodes
 from .linear import _bearings, _fastest_rates, equivalent_mass
@@ -145,6 +146,18 @@ def design_steps_per_mesh(pair: GearPair, k_max: float, omega_min: float, pars) 
         pair.mesh_angle / omega_min * max(lam_real / STABLE_STEP, lam_osc / ACCURATE_STEP))))
 
 
+def _contact_law(pair: GearPair, op: Operating, hertz, i: int):
+    """A configuration's contact law as the stiffness tables take it: None for the constant
+    Hertz law (the tables shared by every configuration), else ``(law, pinion torque in N·m)``,
+    the torque of the mean load, ``op.load_torque r_bp / r_bg`` (the stiffness follows the
+    load's mean, not its fluctuation)."""
+    if hertz is None or hertz == "constant":
+        return None
+    from .._validation import check_choice
+    check_choice(f"configurations[{i}].hertz", hertz, HERTZ_LAWS)
+    return hertz, float(op.load_torque * pair.pinion.base_radius / pair.gear.base_radius)
+
+
 def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, substeps, body,
              anti_alias_rate=None, grid_speed_range=None, steps_per_mesh=None):
     """Validated inputs, angle grid, stiffness tables and initial states of a batch."""
@@ -158,12 +171,12 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
         raise ParameterError("configurations must not be empty")
     _bearings(pair)
     B = len(configurations)
-    ops, pars, faults_list, phis = [], [], [], []
+    ops, pars, faults_list, phis, laws = [], [], [], [], []
     for i, cfg in enumerate(configurations):
         if not isinstance(cfg, dict):
             raise ParameterError(f"configurations[{i}] must be a dict, got "
                                  f"{type(cfg).__name__}")
-        unknown = set(cfg) - {"faults", "operating", "parameters", "initial_angle"}
+        unknown = set(cfg) - {"faults", "operating", "parameters", "initial_angle", "hertz"}
         if unknown:
             raise ParameterError(f"configurations[{i}]: unknown key(s) {sorted(unknown)}")
         ops.append(_operating_default(pair, cfg.get("operating")))
@@ -174,6 +187,7 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
         faults_list.append(_checked_faults(pair, cfg.get("faults"), f"configurations[{i}]"))
         phis.append(check_finite(f"configurations[{i}].initial_angle",
                                  cfg.get("initial_angle", 0.0)))
+        laws.append(_contact_law(pair, ops[-1], cfg.get("hertz"), i))
     n_h = len(pars[0].housing.frequencies)
     if any(len(p.housing.frequencies) != n_h for p in pars):
         raise ParameterError("all configurations must have the same number of housing modes")
@@ -213,6 +227,10 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     # the pair without them, shared by pairs that differ in their bearings alone
     stiff = _without_bearings(pair)
     k_max, k_mean = _healthy_stiffness_summary(stiff, body)
+    k_means = [k_mean if law is None else _healthy_stiffness_summary(stiff, body, *law)[1]
+               for law in laws]
+    for law in set(laws) - {None}:  # a contact law stiffer than the constant one
+        k_max = max(k_max, _healthy_stiffness_summary(stiff, body, *law)[0])
     design = substeps * design_steps_per_mesh(pair, k_max, omega_min, pars)
     if steps_per_mesh is None:
         steps_per_mesh = design
@@ -233,21 +251,31 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     row_start = np.zeros(B, dtype=np.int64)
     rows_all, dk_rows = [], []
     for b, faults in enumerate(faults_list):
+        law = laws[b] or ()
+        base = None  # the row of a healthy cycle: none (k_h), or the contact law's difference
+        if law:
+            base = len(dk_rows)
+            dk_rows.append(_healthy_stage_table(stiff, body, steps_per_mesh, *law) - k_h)
         if not faults:
+            if base is not None:
+                period[b] = 1
+                row_start[b] = sum(len(r) for r in rows_all)
+                rows_all.append(np.array([base], dtype=np.int64))
             continue
         faults, shift = _normalised_faults(faults)  # fault objects (_checked_faults)
         try:
             hash(faults)
         except TypeError:  # a fault given by an array or a function: not cached
-            row_of, diff = _fault_table.__wrapped__(stiff, faults, body, steps_per_mesh)
+            row_of, diff = _fault_table.__wrapped__(stiff, faults, body, steps_per_mesh, *law)
         else:
-            row_of, diff = _fault_table(stiff, faults, body, steps_per_mesh)
+            row_of, diff = _fault_table(stiff, faults, body, steps_per_mesh, *law)
         period[b] = row_of.size
         row_start[b] = sum(len(r) for r in rows_all)
         # the cycle of the table's faults c - shift is cycle c of this configuration's
-        rows_all.append(np.where(row_of >= 0, row_of + len(dk_rows), -1)[
+        rows_all.append(np.where(row_of >= 0, row_of + len(dk_rows),
+                                 -1 if base is None else base)[
             (np.arange(row_of.size) - shift) % row_of.size])
-        dk_rows.extend(diff)
+        dk_rows.extend(diff if base is None else diff + dk_rows[base])
     row_of_cycle = np.concatenate(rows_all) if rows_all else np.zeros(1, dtype=np.int64)
     dk = np.stack(dk_rows) if dk_rows else np.zeros((1, n_m, 3))
 
@@ -276,7 +304,7 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     terms_k = np.ascontiguousarray(terms.transpose(2, 1, 0))  # (3, n_terms, B)
     # initial state at the mean stiffness of a fixed grid (not of the integration grid, so that
     # runs on different grids start identically)
-    state0 = np.stack([_initial_state(pair, op, par, k_mean, n_h, housing[i])
+    state0 = np.stack([_initial_state(pair, op, par, k_means[i], n_h, housing[i])
                        for i, (op, par) in enumerate(zip(ops, pars))])
     # the initial angle is moved onto the nearest grid node
     n0 = np.array([int(np.argmin(np.abs(np.append(nodes, theta_m) - (ph % theta_m))))

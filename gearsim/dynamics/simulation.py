@@ -131,7 +131,9 @@ def simulate_batch(pair: GearPair, configurations: Sequence[dict], duration: flo
         (:class:`Operating`), ``parameters`` (:class:`DynamicParameters`), ``initial_angle``
         (pinion angle at t = 0, rad; the integration starts at the grid node nearest it, at
         most half a step away, about 1e-3 of a mesh angle: ``pinion_angle[0]`` of the result
-        is the angle used).
+        is the angle used), ``hertz`` (the Hertzian contact law of its mesh stiffness,
+        :mod:`gearsim.hertz`: ``"constant"``, the default, or ``"load_dependent"``, evaluated
+        at the pinion torque of the mean load, ``load_torque r_bp / r_bg``).
     duration : float
         Recorded duration after the transient (s).
     sample_rate : float

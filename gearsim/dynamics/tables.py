@@ -18,36 +18,49 @@ from ..mesh import mesh_stiffness
 from .grid import _angle_grid, _contact_events, _continuous_nodes, _join_continuous, _stage_offsets
 
 
+def _law(hertz, torque) -> dict:
+    """The keyword arguments of :func:`gearsim.mesh_stiffness` for the Hertz law ``hertz`` at
+    the pinion torque ``torque`` (N·m): none for the constant law without a torque (the tables
+    as they have always been computed)."""
+    if hertz == "constant" and torque is None:
+        return {}
+    return {"hertz": hertz, "torque": torque}
+
+
 @functools.lru_cache(maxsize=16)
-def _healthy_stiffness_summary(pair, body):
+def _healthy_stiffness_summary(pair, body, hertz="constant", torque=None):
     """Peak of the healthy mesh stiffness (100 points per mesh cycle) and its mean on a fixed
-    512-point grid (N/m), cached per pair and body model (every batch of a dataset needs them)."""
-    k_max = float(mesh_stiffness(pair, body=body).stiffness.max())
-    k_mean = float(mesh_stiffness(pair, body=body, points_per_mesh=512).stiffness.mean())
+    512-point grid (N/m), cached per pair, body model and contact law (every batch of a
+    dataset needs them)."""
+    law = _law(hertz, torque)
+    k_max = float(mesh_stiffness(pair, body=body, **law).stiffness.max())
+    k_mean = float(mesh_stiffness(pair, body=body, points_per_mesh=512, **law).stiffness.mean())
     return k_max, k_mean
 
 
 @functools.lru_cache(maxsize=16)
-def _healthy_stage_table(pair, body, steps_per_mesh):
+def _healthy_stage_table(pair, body, steps_per_mesh, hertz="constant", torque=None):
     """Healthy :func:`_stage_stiffness` of one mesh cycle on ``_angle_grid(pair, steps_per_mesh)``,
     start values joined at the continuous nodes, cached (read-only)."""
     nodes, theta_m = _angle_grid(pair, steps_per_mesh)
-    k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1)[0],
+    k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1, hertz, torque)[0],
                            _continuous_nodes(pair, nodes))
     k_h.flags.writeable = False
     return k_h
 
 
-def _stage_stiffness(pair, faults, body, nodes, theta_m, cycles):
+def _stage_stiffness(pair, faults, body, nodes, theta_m, cycles, hertz="constant", torque=None):
     """k at the start (right limit), middle and end (left limit) of every step (N/m).
 
     Shape (len(cycles), steps, 3) for the mesh cycles ``cycles`` (an int n means 0..n-1).
-    Evaluated with :func:`gearsim.mesh_stiffness` at the exact angles.
+    Evaluated with :func:`gearsim.mesh_stiffness` at the exact angles, with the Hertz law
+    ``hertz`` at the pinion torque ``torque`` (N·m).
     """
     n = nodes.size
     cycles = np.arange(cycles) if np.isscalar(cycles) else np.asarray(cycles)
     angles = cycles[:, None, None] * theta_m + _stage_offsets(nodes, theta_m)[None]
-    k = mesh_stiffness(pair, faults=faults, body=body, angles=angles.ravel()).stiffness
+    k = mesh_stiffness(pair, faults=faults, body=body, angles=angles.ravel(),
+                       **_law(hertz, torque)).stiffness
     return k.reshape(cycles.size, n, 3)
 
 
@@ -118,7 +131,8 @@ def _fault_edge_angles(pair, edge_positions, cycle, theta_m):
     return sorted(out)
 
 
-def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_scale):
+def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_scale,
+                                  hertz="constant", torque=None):
     """:func:`_stage_stiffness` of a faulty pair through Chebyshev interpolation (N/m).
 
     Between two contact events the mesh stiffness of a mesh cycle is a smooth function of the
@@ -140,6 +154,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     local = _stage_offsets(nodes, theta_m).ravel()
     events = _contact_events(pair)
     edge_positions = _fault_edge_positions(pair, faults)
+    law = _law(hertz, torque)
     out = np.empty((cycles.size, local.size))
     pending, exact = [], []  # pieces: [cycle index, lo, hi, stage selection, rule m, values]
     for ci, c in enumerate(cycles):
@@ -168,7 +183,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
                else lobatto(p[4])[0] for p in pending]
         k_new = mesh_stiffness(pair, faults=faults, body=body, angles=np.concatenate(
             [angles(p, x) for p, x in zip(pending, new)]
-            + [cycles[ci] * theta_m + local[sel] for ci, sel in short])).stiffness
+            + [cycles[ci] * theta_m + local[sel] for ci, sel in short]), **law).stiffness
         starts = np.cumsum([0] + [x.size for x in new])
         i0 = starts[-1]
         for ci, sel in short:
@@ -206,7 +221,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     exact = short + [(p[0], p[3]) for p in pending]
     if exact:
         ang = np.concatenate([cycles[ci] * theta_m + local[sel] for ci, sel in exact])
-        kx = mesh_stiffness(pair, faults=faults, body=body, angles=ang).stiffness
+        kx = mesh_stiffness(pair, faults=faults, body=body, angles=ang, **law).stiffness
         i0 = 0
         for ci, sel in exact:
             m = int(sel.sum())
@@ -244,8 +259,9 @@ def _normalised_faults(faults):
 
 
 @functools.lru_cache(maxsize=64)  # a table is 20 kB (one member) to 0.5 MB (both members)
-def _fault_table(pair, faults, body, steps_per_mesh):
-    """Stiffness differences of a faulty configuration over one fault period (N/m).
+def _fault_table(pair, faults, body, steps_per_mesh, hertz="constant", torque=None):
+    """Stiffness differences of a faulty configuration over one fault period (N/m), with the
+    Hertz law ``hertz`` at the pinion torque ``torque`` (N·m) in both, faulty and healthy.
 
     Returns ``row_of`` (period,): per mesh cycle its row of ``diff`` or -1 (healthy), and
     ``diff`` (rows, steps, 3): faulty minus healthy stage stiffness of those cycles. Cached:
@@ -255,7 +271,7 @@ def _fault_table(pair, faults, body, steps_per_mesh):
     from ..mesh import fault_period_cycles
     nodes, theta_m = _angle_grid(pair, steps_per_mesh)
     continuous = _continuous_nodes(pair, nodes)
-    k_h = _healthy_stage_table(pair, body, steps_per_mesh)
+    k_h = _healthy_stage_table(pair, body, steps_per_mesh, hertz, torque)
     P = fault_period_cycles(pair, {f.member for f in faults})
     cyc = _fault_cycles(pair, faults, P)
     # a cycle's stiffness depends only on which faulty teeth are in contact in which pair:
@@ -264,7 +280,7 @@ def _fault_table(pair, faults, body, steps_per_mesh):
     signature = _cycle_signatures(pair, faults, cyc)
     _, first, which = np.unique(signature, axis=0, return_index=True, return_inverse=True)
     diff = _join_continuous(_stage_stiffness_interpolated(
-        pair, faults, body, nodes, theta_m, cyc[first], float(k_h.max())),
+        pair, faults, body, nodes, theta_m, cyc[first], float(k_h.max()), hertz, torque),
         continuous) - k_h[None]
     affected = np.any(np.abs(diff) > 1e-12 * k_h.max(), axis=(1, 2))
     rows = np.where(affected, np.cumsum(affected) - 1, -1)
