@@ -26,12 +26,13 @@ import numpy as np
 from ._validation import (ParameterError, check_choice, check_finite, check_integer,
                           check_nonnegative, check_positive, check_range, excerpt)
 
-__all__ = ["Crack", "Spall", "CRACK_FRONTS", "CRACK_MOUTHS", "SPALL_SHAPES", "fault_from_dict",
+__all__ = ["Crack", "Spall", "CRACK_FRONTS", "CRACK_MOUTHS", "CRACK_PATHS", "SPALL_SHAPES", "fault_from_dict",
            "faults_from_list", "FaultWarning"]
 
 MEMBERS = ("pinion", "gear")
 CRACK_FRONTS = ("uniform", "linear", "parabolic")
 CRACK_MOUTHS = ("fillet", "root", "base")
+CRACK_PATHS = ("straight", "curved")
 SPALL_SHAPES = ("rectangular", "elliptical")
 
 
@@ -80,6 +81,14 @@ class Crack:
         tooth: with ``start`` > 0 a crack at that height above the root chord); ``"base"`` the
         flank point on the base circle (the mouth of models whose tooth starts there, e.g.
         Tian 2004).
+    path : {"straight", "curved"}
+        The crack's path in the transverse plane from its mouth to its tip. ``"straight"``
+        (default) the straight line at ``angle`` of Chen & Shao 2011 (the thesis's).
+        ``"curved"`` the parabola through the same mouth and tip (its chord is the straight
+        crack: ``depth`` and ``angle`` name the tip) that leaves the mouth perpendicular to the
+        tooth centreline, the direction normal to the tooth's bending stress in which a Mode I
+        fatigue crack opens, and turns towards the centreline as it grows
+        (:mod:`gearsim.faulty_tooth`; this project's construction, docs/faults.md).
     """
 
     member: str
@@ -91,10 +100,12 @@ class Crack:
     front: str = "uniform"
     depths: tuple | None = None
     mouth: str = "fillet"
+    path: str = "straight"
 
     def __post_init__(self):
         _check_member_tooth(self)
         check_choice("mouth", self.mouth, CRACK_MOUTHS)
+        check_choice("path", self.path, CRACK_PATHS)
         object.__setattr__(self, "depth", check_nonnegative("depth", self.depth))
         object.__setattr__(self, "angle", check_range("angle", self.angle, 0.0,
                                                       math.radians(80.0), unit="rad"))
@@ -296,7 +307,7 @@ def fault_from_dict(d: dict):
         return value
 
     for key, value in list(d.items()):
-        if key not in ("member", "front", "shape", "mouth"):
+        if key not in ("member", "front", "shape", "mouth", "path"):
             d[key] = numeric(value)
     for key in list(d):
         if key.endswith("_deg"):

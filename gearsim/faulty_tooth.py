@@ -24,7 +24,18 @@ point (ISO 6336-3's critical section, default), the root chord or the base circl
 ``Crack.start`` the height above it (docs/faults.md); for
 Y_m <= Y <= Y_tip the boundary is the crack line h_m - (Y - Y_m) tan(nu), and above the tip the
 material beyond h_q = h_m - q sin(nu) on the loaded side carries no load (the line from the tip
-parallel to the centreline). **Departure from the printed thesis**: its A_x = 2 y_R L and
+parallel to the centreline). A ``Crack.path="curved"`` crack has the same mouth and tip (the
+straight crack is its chord) and between them the parabola
+
+    h(Y) = h_m - q sin(nu) sqrt((Y - Y_m) / (q cos(nu))),
+
+which leaves the mouth perpendicular to the centreline (normal to the tooth's bending stress,
+the opening direction of a Mode I fatigue crack) and reaches the tip at the angle
+atan(tan(nu) / 2) to the centreline, turning towards it as it grows; it lies inside the straight
+path everywhere (it removes more of the section near the mouth). This is the project's
+construction, not a published propagation law (docs/faults.md). Its boundary's sqrt(Y - Y_m)
+at the mouth is integrated on panels graded towards the mouth (:data:`CURVED_GRADING`).
+**Departure from the printed thesis**: its A_x = 2 y_R L and
 I_x = (2 y_R)^3 L / 12 remove material on both flanks; the crack is on one flank only, so we use the
 one-sided section of thickness h + h_R (Wu, Zuo & Parey 2008; Chen & Shao 2011) with the section's
 centroid, which moves towards the uncracked flank, as the bending axis.
@@ -67,13 +78,18 @@ from .geometry import Gear
 from .tooth import SHEAR_FACTOR, contact_point, load_angle
 
 __all__ = ["FaultyTooth", "flank_height", "flank_half_thickness", "crack_depth_limit",
-           "mouth_height"]
+           "mouth_height", "crack_path_boundary"]
 
 STRIPS_WITH_CRACK = 40
 """Strips across the face width, at least, when a crack's depth varies across it (the depth is
 taken at each strip's centre: a crack's lateral end is resolved to L/40, the default slice
 count's width; with fewer slices each slice holds several strips, so that a crack over part of
 one slice still weakens its section)."""
+
+CURVED_GRADING = 8
+"""Quadrature panels between a curved crack's mouth and its tip (its deepest across the face),
+geometrically graded towards the mouth (ratio 1/4): the boundary's sqrt(Y - Y_m) there is
+integrated as accurately as a smooth one (the innermost panel holds (1/4)^8 of the span)."""
 
 STRIPS_WITH_SPALL = 32
 """Strips across the face width when a spall is present (edges resolved to L/32; the
@@ -160,7 +176,7 @@ def _check_crack_path_inside(gear: Gear, crack: Crack, member_name: str, depth: 
         return
     y_tip = y_m + depth * math.cos(crack.angle)
     ys = y_m + (y_tip - y_m) * np.linspace(0.0, 1.0, 65)[1:]
-    line = h_m - (ys - y_m) * math.tan(crack.angle)
+    line = crack_path_boundary(h_m, ys - y_m, depth, crack.angle, crack.path)
     flank = flank_half_thickness(gear, np.minimum(ys, _y_tip(gear)))
     outside = line > flank + 1e-9 * max(h_m, 1e-12)
     if outside.any():
@@ -173,6 +189,20 @@ def _check_crack_path_inside(gear: Gear, crack: Crack, member_name: str, depth: 
             f"line leaves the tooth {float(ys[outside][0] - y_m):.3g} m above the mouth): the "
             f"crack must make a larger angle with the tooth centreline than the flank, which "
             f"makes {taper:.1f}° with it at the mouth")
+
+
+def crack_path_boundary(h_m, u, depth, angle, path: str = "straight"):
+    """Half thickness (m) of a crack's path at heights ``u`` (m) above its mouth, for
+    0 <= u <= depth cos(angle) (broadcast): the straight line h_m - u tan(angle), or the
+    curved path h_m - depth sin(angle) sqrt(u / (depth cos(angle))) (``Crack.path``)."""
+    u = np.asarray(u, dtype=float)
+    if path == "straight":
+        return h_m - u * math.tan(angle)
+    depth = np.asarray(depth, dtype=float)
+    rise = depth * math.cos(angle)
+    ratio = np.divide(np.clip(u, 0.0, None), rise, out=np.zeros(np.broadcast(u, rise).shape),
+                      where=rise > 0)
+    return h_m - depth * math.sin(angle) * np.sqrt(np.clip(ratio, 0.0, 1.0))
 
 
 def validate_fault(gear: Gear, fault, member_name: str, active_radii):
@@ -258,6 +288,8 @@ class FaultyTooth:
             q = c.depth_across(self.centres, L)
             self._crack_geo.append((y_m, h_m, math.tan(c.angle), q * math.cos(c.angle),
                                     h_m - q * math.sin(c.angle), q > 0))
+        self._crack_paths = [(c.path, c.angle, c.depth_across(self.centres, L))
+                             for c in self.cracks]
         self._spall_geo = [(float(flank_height(self.gear, s.center)), s) for s in self.spalls]
 
     @staticmethod
@@ -286,6 +318,17 @@ class FaultyTooth:
                 n = s.shape.shape[0]
                 pts += list(y_c - dy + 2 * dy * np.arange(1, n) / n)
         return sorted(pts)
+
+    def _graded_cuts(self) -> list[float]:
+        """Quadrature cuts graded towards the mouth of each curved crack
+        (:data:`CURVED_GRADING`), not fault edges: the stiffness is smooth across them."""
+        out = []
+        for (y_m, _, _, dy_tip, _, has), (path, _, _) in zip(self._crack_geo,
+                                                             self._crack_paths):
+            rise = float(np.max(dy_tip))
+            if path != "straight" and rise > 0:
+                out += list(y_m + rise * 0.25 ** np.arange(1, CURVED_GRADING + 1))
+        return out
 
     def spall_removal(self, y):
         """Depth removed (m) and fraction of each strip covered by spalls at heights ``y``."""
@@ -357,8 +400,12 @@ class FaultyTooth:
         """Loaded-side boundary h_crack (m) of effective material at heights ``y``, per strip."""
         y = np.asarray(y, dtype=float)[..., None]
         out = np.full(y.shape[:-1] + (self.centres.size,), np.inf)
-        for (y_m, h_m, tan_nu, dy_tip, h_q, has) in self._crack_geo:
-            line = h_m - (y - y_m) * tan_nu
+        for (y_m, h_m, tan_nu, dy_tip, h_q, has), (path, nu, q) in zip(self._crack_geo,
+                                                                         self._crack_paths):
+            if path == "straight":
+                line = h_m - (y - y_m) * tan_nu
+            else:
+                line = crack_path_boundary(h_m, y - y_m, q, nu, path)
             b = np.where(y < y_m, np.inf, np.where(y < y_m + dy_tip, line, h_q))
             out = np.minimum(out, np.where(has, b, np.inf))
         return out
@@ -431,7 +478,7 @@ class FaultyTooth:
         g = self.gear
         r_b, a2 = g.base_radius, g.base_half_angle
         y_root, y_base = g.root_axial_position, _y_base(g)
-        bps = np.array(self.breakpoints())
+        bps = np.array(self.breakpoints() + self._graded_cuts())
         x, w = _gauss(nodes)
         # all panels' nodes in one array (P, nodes): one vectorised section evaluation
         Ys, Hs, Ws = [], [], []

@@ -333,6 +333,9 @@ def tooth_sweep(pair: GearPair, member: str = "pinion", *, points: int = DEFAULT
     check_choice("plane", plane, PLANE_STATES)
     check_choice("measure", measure, MEASURES)
     points = check_integer("points", points, minimum=2)
+    if crack is not None and getattr(crack, "path", "straight") != "straight":
+        raise ParameterError(f"crack.path must be 'straight' for the FEM (it cuts the crack "
+                             f"as a straight line), got {crack.path!r}")
     if points > 200:
         raise ParameterError(f"points must be <= 200 (load cases of one sweep), got {points}")
     gear = getattr(pair, member)
