@@ -138,6 +138,10 @@ class DomainConfig:
     body_probabilities: Dict[str, float] = field(default_factory=dict)
     crack_mouth_probabilities: Dict[str, float] = field(default_factory=lambda: {
         "fillet": 1.0, "root": 0.0, "base": 0.0})   # gearsim.Crack.mouth
+    hertz_probabilities: Dict[str, float] = field(default_factory=lambda: {
+        "constant": 1.0, "load_dependent": 0.0})      # gearsim.hertz, at the mean load
+    crack_path_probabilities: Dict[str, float] = field(default_factory=lambda: {
+        "straight": 1.0, "curved": 0.0})              # gearsim.Crack.path
     mesh_damping_ratio: List[float] = field(default_factory=lambda: [0.1, 0.1])
     bearing_stiffness_factor: List[float] = field(default_factory=lambda: [1.0, 1.0])
     bearing_damping_factor: List[float] = field(default_factory=lambda: [1.0, 1.0])
@@ -488,4 +492,5 @@ def validate(cfg) -> None:
     else:
         from .severity import check_loss_ranges
         mouths = [k for k, p in dict(d.crack_mouth_probabilities).items() if float(p) > 0]
-        check_loss_ranges(pair, sc, mouths)
+        paths = [k for k, p in dict(d.crack_path_probabilities).items() if float(p) > 0]
+        check_loss_ranges(pair, sc, mouths, paths)

@@ -176,10 +176,23 @@ def load_terms(rng, dom) -> tuple:
         {"load_random": r}
 
 
+def _one_of(rng, probs: dict) -> str:
+    """A key of ``probs`` drawn by its probability; the only one with a positive probability
+    without a draw."""
+    from .sampling import _choice
+    probs = dict(probs)
+    if sum(float(p) > 0 for p in probs.values()) > 1:
+        return _choice(rng, probs)
+    return max(probs, key=lambda k: float(probs[k]))
+
+
 def draw_physics(seed, index, dom, default_body: str) -> dict:
     """The instance's model: body (``body_probabilities``; empty: ``default_body``), crack
     mouth (``crack_mouth_probabilities``), mesh damping ratio and bearing factors (stiffness,
-    damping: log-uniform in their ranges)."""
+    damping: log-uniform in their ranges), then the Hertz law of its mesh stiffness
+    (``hertz_probabilities``, ``gearsim.hertz``) and its cracks' path
+    (``crack_path_probabilities``, ``gearsim.Crack.path``): drawn last, so that a domain that
+    draws them keeps the other physics of the domain that does not."""
     from .sampling import _choice
 
     rng = part_rng(seed, index, "physics")
@@ -191,8 +204,11 @@ def draw_physics(seed, index, dom, default_body: str) -> dict:
     xi = _uniform(rng, dom.mesh_damping_ratio)
     ks = _log_uniform(rng, dom.bearing_stiffness_factor)
     cs = _log_uniform(rng, dom.bearing_damping_factor)
+    hertz = _one_of(rng, dom.hertz_probabilities)
+    path = _one_of(rng, dom.crack_path_probabilities)
     return {"body": body, "crack_mouth": mouth, "mesh_damping_ratio": xi,
-            "bearing_stiffness_factor": ks, "bearing_damping_factor": cs}
+            "bearing_stiffness_factor": ks, "bearing_damping_factor": cs, "hertz": hertz,
+            "crack_path": path}
 
 
 # ------------------------------------------------------------------------- validation
@@ -264,6 +280,10 @@ def check_domain(d, sample_rate: float, default_body: str) -> None:
     from gearsim.faults import CRACK_MOUTHS
     _probabilities("domain.crack_mouth_probabilities", d.crack_mouth_probabilities,
                    CRACK_MOUTHS)
+    from gearsim.faults import CRACK_PATHS
+    from gearsim.hertz import HERTZ_LAWS
+    _probabilities("domain.hertz_probabilities", d.hertz_probabilities, HERTZ_LAWS)
+    _probabilities("domain.crack_path_probabilities", d.crack_path_probabilities, CRACK_PATHS)
     _range("domain.mesh_damping_ratio", d.mesh_damping_ratio, low=0.0, high=0.5)
     for name in ("bearing_stiffness_factor", "bearing_damping_factor"):
         lo, _ = _range(f"domain.{name}", getattr(d, name), low=0.1, high=10.0)

@@ -29,13 +29,23 @@ def simulate_cases(cfg, pair, cases) -> list:
     out = [None] * len(cases)
     for (band, body, *_), members in groups.items():
         res = simulate_batch(
-            pair, [cases[j][1] for j in members], duration=record / cfg.sample_rate,
+            pair, [_with_contact_law(*cases[j]) for j in members], duration=record / cfg.sample_rate,
             sample_rate=cfg.sample_rate, transient=cfg.transient, body=body,
             grid_speed_range=band, outputs=cfg.channels,
             steps_per_mesh=grid_steps(cfg, pair, body, band))
         for row, j in enumerate(members):
             out[j] = {name: res[name][row] for name in cfg.channels}
     return out
+
+
+def _with_contact_law(inst, configuration) -> dict:
+    """The configuration with the instance's Hertz law (its ``hertz``, drawn by
+    ``datagen.parts.draw_physics``) where that is not the constant law (the dynamics' default,
+    the key then left out)."""
+    law = inst.get("hertz", "constant")
+    if law == "constant" or "hertz" in configuration:
+        return configuration
+    return {**configuration, "hertz": law}
 
 
 def _windows(cfg, it, rec, noise_seed, starts, dest, sigma=None, speed_ratio=1.0):

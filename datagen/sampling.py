@@ -14,7 +14,8 @@ import numpy as np
 
 import gearsim
 from gearsim import Crack, DynamicParameters, HousingModel, Operating, Spall
-from gearsim.faults import CRACK_MOUTHS as CRACK_MOUTH_NAMES
+from gearsim.faults import CRACK_MOUTHS as CRACK_MOUTH_NAMES, CRACK_PATHS
+from gearsim.hertz import HERTZ_LAWS
 from gearsim.overrides import apply_overrides
 
 from .config import FAULT_TYPES, LOCATIONS
@@ -121,11 +122,11 @@ def fault_size_columns(faults, losses) -> dict:
     return out
 
 
-def _crack(rng, sc, member, tooth, level, mouth=Crack.mouth):
+def _crack(rng, sc, member, tooth, level, mouth=Crack.mouth, path=Crack.path):
     front = _choice(rng, sc.crack_front_probabilities)
     depth = _uniform(rng, sc.crack_depth[level - 1])
     return Crack(member=member, tooth=tooth, depth=depth, front=front,
-                 angle=math.radians(_uniform(rng, sc.crack_angle_deg)), mouth=mouth)
+                 angle=math.radians(_uniform(rng, sc.crack_angle_deg)), mouth=mouth, path=path)
 
 
 def _spall(rng, sc, gear, member, tooth, level, active_radius):
@@ -171,12 +172,13 @@ def sample_instance(cfg, index: int, pair) -> dict:
             r_active = pair.start_of_active_profile(member)
             if sc.severity_definition == "sizes":  # the size ranges of schema version 1
                 crack = lambda t: _crack(rng, sc, member, t, severity,  # noqa: E731
-                                         physics["crack_mouth"])
+                                         physics["crack_mouth"], physics["crack_path"])
                 spall = lambda t: _spall(rng, sc, gear, member, t, severity,  # noqa: E731
                                          r_active)
             else:  # the stiffness loss of the level; the sizes solved (datagen/severity.py)
                 crack = lambda t: _by_loss(losses, "crack", draw_crack(  # noqa: E731
-                    rng, sc, pair, member, t, severity, mouth=physics["crack_mouth"]))
+                    rng, sc, pair, member, t, severity, mouth=physics["crack_mouth"],
+                    path=physics["crack_path"]))
                 spall = lambda t: _by_loss(losses, "spall", draw_spall(  # noqa: E731
                     rng, sc, pair, member, t, severity))
             for t in teeth:
@@ -249,6 +251,7 @@ def sample_instance(cfg, index: int, pair) -> dict:
         "index": index,
         "faults": faults,
         "body": physics["body"],
+        "hertz": physics["hertz"],
         "noise": noise,
         "operating": Operating(speed_rpm=speed, load_torque=load, speed_fluctuation=speed_terms,
                                load_fluctuation=load_terms),
@@ -269,6 +272,8 @@ def sample_instance(cfg, index: int, pair) -> dict:
                   **_noise_columns(noise),
                   "body": float(BODY_CODES.index(physics["body"])),
                   "crack_mouth": float(CRACK_MOUTHS.index(physics["crack_mouth"])),
+                  "hertz_law": float(HERTZ_CODES.index(physics["hertz"])),
+                  "crack_path": float(CRACK_PATH_CODES.index(physics["crack_path"])),
                   "mesh_damping_ratio": physics["mesh_damping_ratio"],
                   "bearing_stiffness_factor": physics["bearing_stiffness_factor"],
                   "bearing_damping_factor": physics["bearing_damping_factor"]},
@@ -357,6 +362,15 @@ CRACK_MOUTHS = CRACK_MOUTH_NAMES
 """Codes of ``/instances/crack_mouth``: the reference point of a crack's mouth on the loaded
 flank (``gearsim.Crack.mouth``: the fillet's 30° tangent point, the root chord, the base
 circle)."""
+
+
+HERTZ_CODES = HERTZ_LAWS
+"""Codes of ``/instances/hertz_law``: the Hertz law of the instance's mesh stiffness
+(``gearsim.hertz``: 0 constant, 1 load-dependent at the instance's mean load)."""
+
+CRACK_PATH_CODES = CRACK_PATHS
+"""Codes of ``/instances/crack_path``: the path of the instance's cracks (``gearsim.Crack.path``:
+0 straight, 1 curved)."""
 
 
 def _noise_columns(noise) -> dict:

@@ -249,7 +249,7 @@ GUESS_DEPTHS = (0.5e-3, 2.0e-3)
 
 
 @functools.lru_cache(maxsize=256)
-def _crack_guess_table(pair, member, front, start, length, mouth):
+def _crack_guess_table(pair, member, front, start, length, mouth, path="straight"):
     """The angles (rad) of :data:`GUESS_ANGLES_DEG` at which cracks of :data:`GUESS_DEPTHS`
     fit in the tooth (a shallow crack from the root chord runs out of it), and there the log
     loss of those cracks (rows: depths)."""
@@ -258,7 +258,7 @@ def _crack_guess_table(pair, member, front, start, length, mouth):
         try:
             rows.append([stiffness_loss(pair, (Crack(member, 0, depth=d, angle=math.radians(a),
                                                      front=front, start=start, length=length,
-                                                     mouth=mouth),))
+                                                     mouth=mouth, path=path),))
                          for d in GUESS_DEPTHS])
             angles.append(math.radians(a))
         except ParameterError:
@@ -272,7 +272,7 @@ def _crack_guess(pair, crack, target):
     polynomial in the angle through the angles where the table's cracks fit). It depends on
     the config alone, so that a solved depth does not depend on what was solved before."""
     angles, table = _crack_guess_table(pair, crack.member, crack.front, crack.start,
-                                       crack.length, crack.mouth)
+                                       crack.length, crack.mouth, crack.path)
     if table is None:  # no table crack fits: a loss about linear in the depth, from 1 mm
         return 1e-3, 1.0
     deg = min(2, angles.size - 1)
@@ -392,9 +392,10 @@ CRACK_TRIES = 30
 """Draws of a crack's front and angle before a level's loss is declared out of reach."""
 
 
-def draw_crack(rng, sc, pair, member: str, tooth: int, level: int, mouth: str = Crack.mouth):
+def draw_crack(rng, sc, pair, member: str, tooth: int, level: int, mouth: str = Crack.mouth,
+               path: str = Crack.path):
     """A crack of severity ``level`` (1-3) on ``tooth`` with its mouth at ``mouth``
-    (``gearsim.Crack.mouth``): its loss uniform in the level's ``crack_stiffness_loss``
+    (``gearsim.Crack.mouth``) and its path ``path`` (``gearsim.Crack.path``): its loss uniform in the level's ``crack_stiffness_loss``
     range, its front and angle drawn as the scenario says, its depth solved. A front and angle at which no
     crack that leaves the tooth in one piece loses that much (a shallow crack from the base
     circle with a linear front) are drawn again. Returns (Crack, its loss)."""
@@ -406,7 +407,7 @@ def draw_crack(rng, sc, pair, member: str, tooth: int, level: int, mouth: str = 
         front = _choice(rng, sc.crack_front_probabilities)
         angle = math.radians(_uniform(rng, sc.crack_angle_deg))
         guess = Crack(member=member, tooth=tooth, depth=1e-3, angle=angle, front=front,
-                      mouth=mouth)
+                      mouth=mouth, path=path)
         try:
             return _crack_solved(pair, guess, target, None,
                                  _accept(target, sc.crack_stiffness_loss[level - 1]))
@@ -455,26 +456,28 @@ def draw_spall(rng, sc, pair, member: str, tooth: int, level: int):
                          f"its place and aspect ({last})")
 
 
-def check_loss_ranges(pair, sc, mouths=None) -> None:
+def check_loss_ranges(pair, sc, mouths=None, paths=None) -> None:
     """The largest loss of every level is reachable on both members: by a crack of every
-    mouth of ``mouths`` (``gearsim.Crack.mouth`` values; default the Crack's default) with
+    mouth of ``mouths`` (``gearsim.Crack.mouth`` values; default the Crack's default) and
+    path of ``paths`` (``gearsim.Crack.path`` values; default the straight one) with
     one at least of the fronts the scenario draws at one end at least of its angle range (the
     draws take another front and angle where theirs cannot), and by a spall at the middle of
     the active flank at both ends of the aspect range and the shallowest depth
     (ParameterError naming the field)."""
     fronts = [k for k, p in dict(sc.crack_front_probabilities).items() if float(p) > 0]
     mouths = list(mouths or [Crack.mouth])
+    paths = list(paths or [Crack.path])
     for member in ("pinion", "gear"):
         gear = getattr(pair, member)
         for level in range(3):
             top = float(sc.crack_stiffness_loss[level][1])
-            for mouth in mouths:
+            for mouth, path in ((m, p) for m in mouths for p in paths):
                 errors = []
                 for front in fronts:
                     for a in sorted(float(v) for v in sc.crack_angle_deg)[::-1]:
                         try:
                             _crack_solved(pair, Crack(member, 0, depth=1e-3, angle=math.radians(
-                                a), front=front, mouth=mouth), top)
+                                a), front=front, mouth=mouth, path=path), top)
                             break
                         except ParameterError as exc:
                             errors.append(exc)
@@ -484,7 +487,7 @@ def check_loss_ranges(pair, sc, mouths=None) -> None:
                 else:
                     raise ParameterError(
                         f"scenario.crack_stiffness_loss[{level}] (largest, mouth at the "
-                        f"{mouth}, on the {member}): no front and angle of the scenario's "
+                        f"{mouth}, {path} path, on the {member}): no front and angle of the scenario's "
                         f"reaches it ({errors[-1]})")
             top = float(sc.spall_stiffness_loss[level][1])
             mid = 0.5 * (pair.start_of_active_profile(member) + gear.addendum_radius)

@@ -2,7 +2,8 @@
 # sensor and rig to another drawn per instance over ranges wide enough that a real rig is one
 # sample of them (docs/dataset.md, "Domains"). domain=rig_heldout draws what this one leaves
 # out (the classic body model, a crack mouth at the base circle, transfer-path modes below
-# 500 Hz and more lightly damped, other accuracy classes).
+# 500 Hz and more lightly damped, other accuracy classes) and fixes what this one draws both of
+# (the load-dependent Hertz law, the straight crack).
 name: broad
 # the rig's parts, over wider ranges
 housing_frequency_scale: [1.0, 1.0]   # (housing_kind: modes draws the modes themselves)
@@ -53,6 +54,9 @@ load_random_terms: 4
 body_probabilities: {improved: 0.5, halfplane: 0.5}   # Xie 2018 and the half-plane model
 crack_mouth_probabilities: {fillet: 1.0, root: 0.0, base: 0.0}   # gearsim.Crack.mouth (a root-chord
                                      # mouth needs a crack steeper than 80°: none)
+hertz_probabilities: {constant: 0.5, load_dependent: 0.5}   # gearsim.hertz: the thesis's constant
+                                     # law or Palmgren's at the instance's mean load
+crack_path_probabilities: {straight: 0.5, curved: 0.5}      # gearsim.Crack.path
 mesh_damping_ratio: [0.03, 0.15]
 bearing_stiffness_factor: [0.5, 2.0]
 bearing_damping_factor: [0.5, 1.0]   # the preset's (the thesis's 1.5e5 N s/m) makes the bearing

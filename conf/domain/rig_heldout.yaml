@@ -1,7 +1,8 @@
 # Evaluation only: a leave-one-out domain whose parts come from variants and ranges that
 # domain=broad leaves out, so that the project measures transfer itself (docs/dataset.md,
 # "Domains"): the classic (Sainsot) body model, cracks with their mouth at the base circle,
-# transfer paths with a mode below 500 Hz and modes more lightly damped than broad's 1 %.
+# transfer paths with a mode below 500 Hz and modes more lightly damped than broad's 1 %; of what
+# broad draws both of, one: the load-dependent Hertz law, the straight crack.
 name: rig_heldout
 housing_frequency_scale: [1.0, 1.0]
 housing_damping: [0.03, 0.03]
@@ -44,6 +45,9 @@ load_random_orders: [0.2, 10.0]
 load_random_terms: 4
 body_probabilities: {classic: 1.0}
 crack_mouth_probabilities: {fillet: 0.0, root: 0.0, base: 1.0}
+hertz_probabilities: {constant: 0.0, load_dependent: 1.0}   # broad draws both laws: the held-out
+                                     # rig has one, the load-dependent contact a real one has
+crack_path_probabilities: {straight: 1.0, curved: 0.0}      # the thesis's straight crack alone
 mesh_damping_ratio: [0.03, 0.15]
 bearing_stiffness_factor: [0.5, 2.0]
 bearing_damping_factor: [0.5, 1.0]   # the preset's (the thesis's 1.5e5 N s/m) makes the bearing
