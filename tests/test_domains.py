@@ -136,7 +136,9 @@ RIG_IN_BROAD = ["domain.name=rig", "domain.housing_frequency_scale=[0.85,1.15]",
                 "domain.load_random=[0.0,0.0]", "domain.mesh_damping_ratio=[0.1,0.1]",
                 "domain.bearing_stiffness_factor=[1.0,1.0]",
                 "domain.bearing_damping_factor=[1.0,1.0]", "domain.body_probabilities.improved=1.0",
-                "domain.body_probabilities.halfplane=0.0"]
+                "domain.body_probabilities.halfplane=0.0",
+                "domain.hertz_probabilities={constant: 1.0, load_dependent: 0.0}",
+                "domain.crack_path_probabilities={straight: 1.0, curved: 0.0}"]
 
 
 def test_broad_at_rigs_values_is_rig_to_the_bit(tmp_path):
