@@ -1,0 +1,173 @@
+"""The contact law of a configuration's mesh stiffness (the dynamics' ``hertz`` key) and of a
+dataset's instances (``domain.hertz_probabilities``), and the crack path in the datasets."""
+
+import math
+
+import numpy as np
+import pytest
+
+import gearsim
+from gearsim import Crack, Operating, ParameterError
+from gearsim.dynamics import simulate_batch
+from gearsim.dynamics.grid import _stage_offsets
+from gearsim.dynamics.prepare import _prepare, _without_bearings
+from gearsim.hertz import (PALMGREN_COEFFICIENT, PALMGREN_FORCE_EXPONENT,
+                           PALMGREN_WIDTH_EXPONENT, hertz_deflection, hertz_stiffness_constant)
+
+from _datasets import compose_datagen
+
+PAIR = gearsim.preset("seed_dynamics")
+OP = Operating(speed_rpm=1000.0, load_torque=30.0)
+T_PINION = OP.load_torque * PAIR.pinion.base_radius / PAIR.gear.base_radius
+
+
+def _single_contact_angles(pair, n=40):
+    k = gearsim.mesh_stiffness(pair, points_per_mesh=400)
+    single = k.in_contact.sum(axis=1) == 1
+    return k.angle[single][:: max(1, single.sum() // n)]
+
+
+def test_palmgren_in_single_contact_is_the_series_closed_form():
+    # one pair carries F = T_p / r_bp: 1/k = (its structure's compliance) + delta_h(F) / F
+    angles = _single_contact_angles(PAIR)
+    const = gearsim.mesh_stiffness(PAIR, angles=angles).stiffness
+    ld = gearsim.mesh_stiffness(PAIR, angles=angles, hertz="load_dependent",
+                                torque=T_PINION).stiffness
+    F = T_PINION / PAIR.pinion.base_radius
+    E, L = PAIR.pinion.youngs_modulus, PAIR.pinion.face_width
+    delta = PALMGREN_COEFFICIENT * F ** PALMGREN_FORCE_EXPONENT / (
+        E ** PALMGREN_FORCE_EXPONENT * L ** PALMGREN_WIDTH_EXPONENT)
+    expected = 1.0 / (1.0 / const - 1.0 / hertz_stiffness_constant(PAIR) + delta / F)
+    assert np.allclose(ld, expected, rtol=1e-10)
+    assert np.all(ld < const)  # Palmgren's contact is the softer at this load (1.5 kN)
+
+
+def test_the_laws_agree_where_palmgrens_secant_stiffness_is_the_constant_one():
+    # F / delta_h(F) = E^0.9 L^0.8 F^0.1 / 1.275 = k_h at F* = (1.275 k_h / (E^0.9 L^0.8))^10
+    E, L = PAIR.pinion.youngs_modulus, PAIR.pinion.face_width
+    k_h = hertz_stiffness_constant(PAIR)
+    f_star = (PALMGREN_COEFFICIENT * k_h / (E ** 0.9 * L ** 0.8)) ** (1 / 0.1)
+    delta, _ = hertz_deflection(PAIR, f_star)
+    assert f_star / float(delta) == pytest.approx(k_h, rel=1e-12)
+    angles = _single_contact_angles(PAIR)
+    const = gearsim.mesh_stiffness(PAIR, angles=angles).stiffness
+    ld = gearsim.mesh_stiffness(PAIR, angles=angles, hertz="load_dependent",
+                                torque=f_star * PAIR.pinion.base_radius).stiffness
+    assert np.allclose(ld, const, rtol=1e-10)
+
+
+def _kernel_stiffness(prep, b, cycles):
+    """The stage stiffness the kernel reads for configuration ``b`` in mesh cycles
+    ``cycles`` (N/m; its healthy table plus the configuration's rows)."""
+    out = np.repeat(prep["k_h"][None], len(cycles), axis=0)
+    if prep["period"][b] > 0:
+        for i, c in enumerate(cycles):
+            r = prep["row_of_cycle"][prep["row_start"][b] + c % prep["period"][b]]
+            if r >= 0:
+                out[i] += prep["dk"][r]
+    return out
+
+
+def test_each_configuration_gets_the_stiffness_of_its_law_at_its_load():
+    crack = Crack("pinion", 2, depth=1e-3)
+    heavy = Operating(speed_rpm=1000.0, load_torque=90.0)
+    cfgs = [{"operating": OP}, {"operating": OP, "hertz": "load_dependent"},
+            {"operating": heavy, "hertz": "load_dependent", "faults": [crack]},
+            {"operating": OP, "faults": [crack]}]
+    prep = _prepare(PAIR, cfgs, 0.01, 20000.0, 0.0, 1, "improved")
+    stiff = _without_bearings(PAIR)
+    cycles = np.arange(6)  # the crack's tooth 2 meshes in cycles 1-3
+    offsets = _stage_offsets(prep["nodes"], prep["theta_m"])
+    angles = (cycles[:, None, None] * prep["theta_m"] + offsets[None]).ravel()
+    for b, law, op, faults in ((0, "constant", OP, ()), (1, "load_dependent", OP, ()),
+                               (2, "load_dependent", heavy, (crack,)),
+                               (3, "constant", OP, (crack,))):
+        torque = op.load_torque * PAIR.pinion.base_radius / PAIR.gear.base_radius
+        exact = gearsim.mesh_stiffness(stiff, faults, angles=angles, hertz=law,
+                                       torque=torque).stiffness.reshape(len(cycles), -1, 3)
+        got = _kernel_stiffness(prep, b, cycles)
+        # the continuous nodes' start values are joined (the tables' own convention), and
+        # faulty cycles are Chebyshev-interpolated to 1e-5 of the peak
+        assert np.max(np.abs(got[..., 1] - exact[..., 1])) < 2e-5 * exact.max(), b
+    # the heavier load stiffens Palmgren's contact (F^0.1): 3x the torque, 3^0.1 on k_h
+    assert prep["dk"].size > 0 and np.mean(_kernel_stiffness(prep, 2, [5])) > np.mean(
+        _kernel_stiffness(prep, 1, [5]))
+
+
+def test_a_constant_law_configuration_is_the_same_alone_or_beside_palmgrens():
+    crack = Crack("pinion", 0, depth=1e-3)
+    kw = dict(duration=0.01, sample_rate=20000.0, transient=0.01, oversample=1)
+    alone = simulate_batch(PAIR, [{"operating": OP, "faults": [crack]}], **kw)
+    mixed = simulate_batch(PAIR, [{"operating": OP, "hertz": "load_dependent"},
+                                  {"operating": OP, "faults": [crack]},
+                                  {"operating": OP, "faults": [crack],
+                                   "hertz": "load_dependent"}], **kw)
+    assert np.array_equal(alone["dte"][0], mixed["dte"][1])
+    # the softer contact deflects the mesh more under the same load: the static
+    # transmission error grows about as the mean stiffness falls
+    k_c = gearsim.mesh_stiffness(PAIR, points_per_mesh=512).stiffness.mean()
+    k_l = gearsim.mesh_stiffness(PAIR, points_per_mesh=512, hertz="load_dependent",
+                                 torque=T_PINION).stiffness.mean()
+    ratio = mixed["dte"][2].mean() / mixed["dte"][1].mean()
+    assert ratio == pytest.approx(k_c / k_l, rel=0.02) and ratio > 1.1
+
+
+def test_an_unknown_law_names_its_configuration():
+    with pytest.raises(ParameterError, match=r"configurations\[1\]\.hertz"):
+        simulate_batch(PAIR, [{"operating": OP}, {"operating": OP, "hertz": "weber"}],
+                       duration=0.005, transient=0.0)
+
+
+def _instances(tmp_path, n, *overrides):
+    from datagen.generate import prepare_config
+    from datagen.sampling import sample_instance
+    cfg = prepare_config(compose_datagen(tmp_path / "d.h5", f"n_instances={n}", *overrides))
+    return cfg, [sample_instance(cfg, i, cfg.__dict__["_pair"]) for i in range(n)]
+
+
+def test_broad_draws_both_laws_and_paths_and_the_held_out_rig_one_of_each(tmp_path):
+    from datagen.records import _with_contact_law
+    _, broad = _instances(tmp_path, 12, "domain=broad")
+    _, held = _instances(tmp_path, 8, "domain=rig_heldout")
+    _, rig = _instances(tmp_path, 8, "domain=rig")
+    laws = [it["hertz"] for it in broad]
+    assert {"constant", "load_dependent"} == set(laws)
+    assert [it["table"]["hertz_law"] for it in broad] == [
+        float(law == "load_dependent") for law in laws]
+    paths = {f.path for it in broad for f in it["faults"] if isinstance(f, Crack)}
+    assert paths == {"straight", "curved"}
+    assert {it["hertz"] for it in held} == {"load_dependent"}
+    assert {f.path for it in held for f in it["faults"] if isinstance(f, Crack)} == {"straight"}
+    assert {it["hertz"] for it in rig} == {"constant"}
+    assert all(it["table"]["crack_path"] == 0.0 for it in rig)
+    # the dynamics get the law where it is not the constant one (the key then left out)
+    for it in broad + rig:
+        c = _with_contact_law(it, {"operating": it["operating"]})
+        assert c.get("hertz", "constant") == it["hertz"]
+        assert ("hertz" in c) == (it["hertz"] != "constant")
+
+
+def test_a_curved_crack_keeps_its_levels_stiffness_loss(tmp_path):
+    from datagen.severity import draw_crack, stiffness_loss
+    cfg, _ = _instances(tmp_path, 1, "domain=broad")
+    sc, pair = cfg.scenario, cfg.__dict__["_pair"]
+    rng = np.random.default_rng(5)
+    for level in (1, 3):
+        crack, loss = draw_crack(rng, sc, pair, "pinion", 4, level, path="curved")
+        lo, hi = sc.crack_stiffness_loss[level - 1]
+        assert crack.path == "curved" and lo <= loss <= hi
+        assert stiffness_loss(pair, (crack,)) == pytest.approx(loss, rel=1e-12)
+        # the same loss from a straight crack takes a deeper one: the curved path removes
+        # more of the section near its mouth
+        straight = Crack(crack.member, crack.tooth, depth=crack.depth, angle=crack.angle,
+                         front=crack.front, mouth=crack.mouth)
+        assert stiffness_loss(pair, (straight,)) < loss
+
+
+def test_a_domain_names_an_unknown_law_or_path(tmp_path):
+    from datagen.config import validate
+    for field, value in (("hertz_probabilities", "{constant: -0.5, load_dependent: 1.5}"),
+                         ("crack_path_probabilities", "{straight: 0.0, curved: 0.0}")):
+        cfg = compose_datagen(tmp_path / "d.h5", "domain=broad", f"domain.{field}={value}")
+        with pytest.raises(ParameterError, match=field):
+            validate(cfg)
