@@ -84,6 +84,8 @@ PARTS = {
             bearing_damping_scale=o["parameters"].bearing_damping_scale)}),
     "body model: classic instead of improved": ("rig_heldout", lambda n, o: {
         "body": o["body"]}),
+    "contact law: Palmgren's at the mean load instead of the constant one": (
+        "rig_heldout", lambda n, o: {"hertz": o["hertz"]}),
 }
 """The rows: a part's name, the domain it is drawn from, and how it is put on the nominal
 instance (what of that domain's instance replaces the nominal one's)."""
