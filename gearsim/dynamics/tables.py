@@ -27,7 +27,7 @@ def _law(hertz, torque) -> dict:
     return {"hertz": hertz, "torque": torque}
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=64)  # per contact law and load: one per load-dependent record
 def _healthy_stiffness_summary(pair, body, hertz="constant", torque=None):
     """Peak of the healthy mesh stiffness (100 points per mesh cycle) and its mean on a fixed
     512-point grid (N/m), cached per pair, body model and contact law (every batch of a
@@ -38,7 +38,7 @@ def _healthy_stiffness_summary(pair, body, hertz="constant", torque=None):
     return k_max, k_mean
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=64)
 def _healthy_stage_table(pair, body, steps_per_mesh, hertz="constant", torque=None):
     """Healthy :func:`_stage_stiffness` of one mesh cycle on ``_angle_grid(pair, steps_per_mesh)``,
     start values joined at the continuous nodes, cached (read-only)."""
