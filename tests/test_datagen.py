@@ -284,7 +284,8 @@ def test_interrupted_run_resumes_to_the_same_data(tmp_path, sig):
     ("scenario.spall_stiffness_loss=[[0.0,0.0015],[0.003,0.0045],[0.009,0.0135]]",
      "scenario.spall_stiffness_loss[0]: min must be > 0"),
     ("scenario.crack_stiffness_loss=[[0.003,0.0045],[0.009,0.0135],[0.3,0.4]]",
-     "scenario.crack_stiffness_loss[2] (largest, mouth at the fillet, on the pinion): no front "
+     "scenario.crack_stiffness_loss[2] (largest, mouth at the fillet, straight path, on the "
+     "pinion): no front "
      "and angle of the scenario's reaches it"),
     ("scenario.spall_stiffness_loss=[[0.001,0.0015],[0.003,0.0045],[0.4,0.5]]",
      "scenario.spall_stiffness_loss[2] (largest, aspect 0.1, mid-flank, on the pinion): "
