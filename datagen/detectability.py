@@ -78,6 +78,7 @@ from gearsim.overrides import exit_on_parameter_error
 from .config import validate
 from .acquisition import acquire, bin_variance
 from .generate import prepare_config
+from .records import _with_contact_law, stiffness_law
 from .refit import (_by_loss, _contact_angles, _refit_bounds, nearest_at_severity,  # noqa: F401
                     nearest_single_type)
 from .sampling import batch_key, grid_steps, sample_instance, speed_bands
@@ -207,7 +208,8 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
                           tuple(f for f in it["faults"] if isinstance(f, Crack))]
                 if nearest:
                     fits = [nearest_single_type(pair, it["faults"], twin, cfg.scenario,
-                                                body=body) for twin in twins[2:4]]
+                                                body=body, law=stiffness_law(pair, it))
+                            for twin in twins[2:4]]
                     # a refit that found nothing on the tooth: no alternative (NaN)
                     twins += [f if math.isfinite(r) else None for f, r in fits]
                     residuals[k] = [r if math.isfinite(r) else math.nan for _, r in fits]
@@ -216,7 +218,8 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
                     twins.append(None)
                 level = it["labels"]["severity"]
                 fits = [(nearest_at_severity(pair, it["faults"], lv, cfg.scenario,
-                                             body=body, own_level=level), lv)
+                                             body=body, own_level=level,
+                                             law=stiffness_law(pair, it)), lv)
                         for lv in (level - 1, level + 1) if 1 <= lv <= n_levels]
                 fits = [fit for fit in fits if math.isfinite(fit[0][1])]
                 if fits:
@@ -229,7 +232,9 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
             rows.append([None if f is None else len(cases) + sum(g is not None
                                                                   for g in twins[:r])
                          for r, f in enumerate(twins)])
-            cases += [{**base, "faults": f} for f in twins if f is not None]
+            # the instance's contact law in every one of its records (datagen.records)
+            cases += [_with_contact_law(it, {**base, "faults": f}) for f in twins
+                      if f is not None]
         res = simulate_batch(pair, cases, duration=record / cfg.sample_rate,
                              steps_per_mesh=grid_steps(cfg, pair, body, band),
                              sample_rate=cfg.sample_rate, transient=cfg.transient,

@@ -13,7 +13,7 @@ from gearsim.dynamics import simulate_batch
 from .acquisition import acquire, noise_at_speed
 from .sampling import batch_key, grid_steps, speed_bands
 
-__all__ = ["simulate_cases", "reference_table", "write_reference_records"]
+__all__ = ["simulate_cases", "reference_table", "write_reference_records", "stiffness_law"]
 
 
 def simulate_cases(cfg, pair, cases) -> list:
@@ -46,6 +46,18 @@ def _with_contact_law(inst, configuration) -> dict:
     if law == "constant" or "hertz" in configuration:
         return configuration
     return {**configuration, "hertz": law}
+
+
+def stiffness_law(pair, inst, operating=None) -> dict:
+    """The instance's Hertz law as ``gearsim.mesh_stiffness`` takes it: ``{}`` for the
+    constant law, else ``hertz`` and the pinion ``torque`` (N·m) of the mean load of
+    ``operating`` (default the instance's), as the dynamics evaluates it."""
+    law = inst.get("hertz", "constant")
+    if law == "constant":
+        return {}
+    op = operating or inst["operating"]
+    return {"hertz": law,
+            "torque": float(op.load_torque * pair.pinion.base_radius / pair.gear.base_radius)}
 
 
 def _windows(cfg, it, rec, noise_seed, starts, dest, sigma=None, speed_ratio=1.0):

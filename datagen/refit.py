@@ -82,15 +82,17 @@ def _fault_at(pair, fault, values, loss):
 
 
 def _refit_by_loss(pair, target, start, losses, scenario, body, points_per_mesh,
-                   max_evaluations):
+                   max_evaluations, law=None):
     """Nelder-Mead over the shape of every fault of ``start`` (each at its loss of ``losses``;
-    a loss given as (low, high) is refitted too) towards the stiffness of ``target``."""
+    a loss given as (low, high) is refitted too) towards the stiffness of ``target``, with the
+    Hertz law ``law`` (``mesh_stiffness``'s ``hertz`` and ``torque``; None: the constant one)."""
+    law = dict(law or {})
     from scipy.optimize import minimize
 
     start = tuple(start)
     angles = _contact_angles(pair, tuple(target) + start, points_per_mesh)
-    k_target = mesh_stiffness(pair, target, body=body, angles=angles).stiffness
-    k_healthy = mesh_stiffness(pair, (), body=body, angles=angles).stiffness
+    k_target = mesh_stiffness(pair, target, body=body, angles=angles, **law).stiffness
+    k_healthy = mesh_stiffness(pair, (), body=body, angles=angles, **law).stiffness
     scale = float(np.sum((k_target - k_healthy) ** 2))
     if scale == 0.0:
         raise ParameterError("target has no stiffness signature on the fitted angles")
@@ -122,7 +124,7 @@ def _refit_by_loss(pair, target, start, losses, scenario, body, points_per_mesh,
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                k = mesh_stiffness(pair, faults_at(u), body=body, angles=angles).stiffness
+                k = mesh_stiffness(pair, faults_at(u), body=body, angles=angles, **law).stiffness
         except ParameterError:
             return _OFF_TOOTH + outside
         return float(np.sum((k - k_target) ** 2)) / scale + outside
@@ -155,7 +157,7 @@ def _refit_by_loss(pair, target, start, losses, scenario, body, points_per_mesh,
 
 def nearest_at_loss_level(pair, faults, level: int, own_level: int, scenario,
                           body: str = "improved", points_per_mesh: int = 40,
-                          max_evaluations: int = 120):
+                          max_evaluations: int = 120, law=None):
     """The fault set ``faults`` (of severity ``own_level``) refitted into severity ``level``:
     every fault's loss at that level's boundary nearer ``own_level``, its shape free (module
     docstring), so that the mesh stiffness comes nearest the drawn one's.
@@ -173,18 +175,19 @@ def nearest_at_loss_level(pair, faults, level: int, own_level: int, scenario,
         lo, hi = loss_bounds(scenario, f, level)
         losses.append(lo if level > own_level else hi)
     return _refit_by_loss(pair, faults, faults, losses, scenario, body, points_per_mesh,
-                          max_evaluations)
+                          max_evaluations, law)
 
 
 def nearest_single_type_by_loss(pair, target, start, scenario, body: str = "improved",
-                                points_per_mesh: int = 40, max_evaluations: int = 200):
+                                points_per_mesh: int = 40, max_evaluations: int = 200,
+                                law=None):
     """The faults ``start`` (all cracks or all spalls) refitted, shape and loss within the
     scenario's range of every severity, towards the stiffness of ``target``
     (``datagen.detectability.nearest_single_type`` for the stiffness-loss levels)."""
     start = tuple(start)
     losses = [loss_bounds(scenario, f) for f in start]
     return _refit_by_loss(pair, target, start, losses, scenario, body, points_per_mesh,
-                          max_evaluations)
+                          max_evaluations, law)
 
 
 # ------------------------------------------------- refits within size ranges (and dispatch)
@@ -228,7 +231,7 @@ def _refit_bounds(scenario, fault, gear, active_radius, level=None):
 
 
 def nearest_single_type(pair, target, start, scenario, body: str = "improved",
-                        points_per_mesh: int = 40, max_evaluations: int = 300):
+                        points_per_mesh: int = 40, max_evaluations: int = 300, law=None):
     """The faults ``start`` (all cracks or all spalls) with their sizes refitted so that the
     mesh stiffness comes nearest that of the fault set ``target``.
 
@@ -252,6 +255,9 @@ def nearest_single_type(pair, target, start, scenario, body: str = "improved",
     max_evaluations : int
         Mesh-stiffness evaluations of the Nelder-Mead search (in the parameters scaled to
         their ranges, started from ``start`` with steps of a tenth of each range).
+    law : dict, optional
+        The Hertz law of the stiffness, ``gearsim.mesh_stiffness``'s ``hertz`` and ``torque``
+        (the instance's, :func:`datagen.records.stiffness_law`); None: the constant law.
 
     Returns
     -------
@@ -268,15 +274,16 @@ def nearest_single_type(pair, target, start, scenario, body: str = "improved",
     if _by_loss(scenario):
         return nearest_single_type_by_loss(pair, target, start, scenario, body=body,
                                            points_per_mesh=points_per_mesh,
-                                           max_evaluations=max_evaluations)
+                                           max_evaluations=max_evaluations, law=law)
     ranges = [_refit_bounds(scenario, f, getattr(pair, f.member),
                             pair.start_of_active_profile(f.member)) for f in start]
-    return _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations)
+    return _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations,
+                  law=law)
 
 
 def nearest_at_severity(pair, faults, level: int, scenario, body: str = "improved",
                         points_per_mesh: int = 40, max_evaluations: int = 300,
-                        own_level: int | None = None):
+                        own_level: int | None = None, law=None):
     """The fault set ``faults`` with every fault's size refitted within the ranges of severity
     ``level``, so that the mesh stiffness comes nearest that of ``faults`` as drawn.
 
@@ -295,7 +302,7 @@ def nearest_at_severity(pair, faults, level: int, scenario, body: str = "improve
         The severity whose size ranges the refit keeps to.
     scenario : mapping
         The dataset scenario (``conf/scenario``).
-    body, points_per_mesh, max_evaluations
+    body, points_per_mesh, max_evaluations, law
         As in :func:`nearest_single_type`.
 
     Returns
@@ -320,12 +327,12 @@ def nearest_at_severity(pair, faults, level: int, scenario, body: str = "improve
             own_level = _loss_level(pair, faults[0], scenario)
         return nearest_at_loss_level(pair, faults, int(level), int(own_level), scenario,
                                      body=body, points_per_mesh=points_per_mesh,
-                                     max_evaluations=min(int(max_evaluations), 120))
+                                     max_evaluations=min(int(max_evaluations), 120), law=law)
     ranges = [_refit_bounds(scenario, f, getattr(pair, f.member),
                             pair.start_of_active_profile(f.member), level=int(level))
               for f in faults]
     return _refit(pair, faults, faults, ranges, body, points_per_mesh, max_evaluations,
-                  set_fixed=True)
+                  set_fixed=True, law=law)
 
 
 def _by_loss(scenario) -> bool:
@@ -351,7 +358,7 @@ def _loss_level(pair, fault, scenario) -> int:
 
 
 def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations,
-           set_fixed=False):
+           set_fixed=False, law=None):
     """Nelder-Mead over the parameters of ``start`` named in ``ranges`` (one mapping of name
     to (low, high) per fault), scaled to [0, 1], towards the mesh stiffness of ``target``;
     started from ``start``'s own values clipped into the ranges, a spall's centre moved where
@@ -366,10 +373,11 @@ def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations,
 
     from gearsim.faulty_tooth import validate_fault
 
+    law = dict(law or {})
     given = tuple(start)
     angles = _contact_angles(pair, tuple(target) + given, points_per_mesh)
-    k_target = mesh_stiffness(pair, target, body=body, angles=angles).stiffness
-    k_healthy = mesh_stiffness(pair, (), body=body, angles=angles).stiffness
+    k_target = mesh_stiffness(pair, target, body=body, angles=angles, **law).stiffness
+    k_healthy = mesh_stiffness(pair, (), body=body, angles=angles, **law).stiffness
     scale = float(np.sum((k_target - k_healthy) ** 2))
     if scale == 0.0:
         raise ParameterError("target has no stiffness signature on the fitted angles")
@@ -410,7 +418,7 @@ def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations,
             faults = faults_at(u)
             if not all(fits(f) for f in faults):
                 raise ParameterError("off the tooth")
-            k = mesh_stiffness(pair, faults, body=body, angles=angles).stiffness
+            k = mesh_stiffness(pair, faults, body=body, angles=angles, **law).stiffness
         except ParameterError:  # worse than any fault on the tooth
             return _OFF_TOOTH + outside
         return float(np.sum((k - k_target) ** 2)) / scale + outside
@@ -418,7 +426,7 @@ def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations,
     if not names:
         if not all(fits(f) for f in start):
             return given, math.inf
-        k = mesh_stiffness(pair, start, body=body, angles=angles).stiffness
+        k = mesh_stiffness(pair, start, body=body, angles=angles, **law).stiffness
         return start, math.sqrt(float(np.sum((k - k_target) ** 2)) / scale)
     u0 = np.clip(np.array([(getattr(start[i], n) - lo_) / (hi_ - lo_)
                            for (i, n), lo_, hi_ in zip(names, lo, hi)]), 0.0, 1.0)
