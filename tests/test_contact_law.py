@@ -171,3 +171,44 @@ def test_a_domain_names_an_unknown_law_or_path(tmp_path):
         cfg = compose_datagen(tmp_path / "d.h5", "domain=broad", f"domain.{field}={value}")
         with pytest.raises(ParameterError, match=field):
             validate(cfg)
+
+
+def test_the_oracle_simulates_and_refits_each_instance_with_its_law(monkeypatch):
+    import datagen.detectability as detectability
+    import datagen.refit as refit
+    from datagen.records import stiffness_law
+    laws, fitted = [], []
+
+    def recording(pair, cases, **kw):
+        laws.extend(c.get("hertz", "constant") for c in cases)
+        return simulate_batch(pair, cases, **kw)
+
+    real = refit.mesh_stiffness
+
+    def stiffness(*args, **kw):
+        fitted.append((kw.get("hertz", "constant"), kw.get("torque")))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(detectability, "simulate_batch", recording)
+    monkeypatch.setattr(refit, "mesh_stiffness", stiffness)
+    cfg = compose_datagen("unused.h5", "n_instances=1", "windows_per_instance=1",
+                          "window_samples=1024", "record_duration=0.1", "transient=0.02",
+                          "scenario.fault_type_probabilities={healthy: 0.0, crack: 1.0, "
+                          "spall: 0.0, crack_spall: 0.0}", "domain=rig_heldout",
+                          "domain.adc_bits=null")
+    out = detectability.detection_indices(cfg)
+    assert out["d_prime"].size == 1 and np.all(np.isfinite(out["d_prime"]))
+    assert laws == ["load_dependent", "load_dependent"]  # the faulty record and its twin
+    # the refit of the nearest other severity with the instance's law at its load
+    from datagen.generate import prepare_config
+    from datagen.sampling import sample_instance
+    cfg = prepare_config(cfg)
+    pair = cfg.__dict__["_pair"]
+    it = sample_instance(cfg, 0, pair)
+    law = stiffness_law(pair, it)
+    assert law == {"hertz": "load_dependent", "torque": pytest.approx(
+        it["operating"].load_torque * pair.pinion.base_radius / pair.gear.base_radius)}
+    level = it["labels"]["severity"]
+    refit.nearest_at_severity(pair, it["faults"], 2 if level != 2 else 1, cfg.scenario,
+                              body=it["body"], own_level=level, max_evaluations=3, law=law)
+    assert fitted and set(fitted) == {("load_dependent", law["torque"])}
