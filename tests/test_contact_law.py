@@ -56,6 +56,24 @@ def test_the_laws_agree_where_palmgrens_secant_stiffness_is_the_constant_one():
     assert np.allclose(ld, const, rtol=1e-10)
 
 
+def test_a_load_dependent_healthy_table_is_interpolated_in_log_torque_to_1e_8():
+    from gearsim.dynamics.tables import (LOAD_NODE_RATIO, _healthy_stage_table,
+                                         _healthy_stiffness_summary, _healthy_summary_exact,
+                                         _healthy_table_exact)
+    stiff = _without_bearings(PAIR)
+    for torque in (3.3, 27.7, LOAD_NODE_RATIO ** 9):
+        exact = _healthy_table_exact(stiff, "improved", 120, "load_dependent", torque)
+        got = _healthy_stage_table(stiff, "improved", 120, "load_dependent", torque)
+        assert np.max(np.abs(got - exact)) < 1e-8 * exact.max()
+        mean = _healthy_stiffness_summary(stiff, "improved", "load_dependent", torque)[1]
+        assert mean == pytest.approx(
+            _healthy_summary_exact(stiff, "improved", "load_dependent", torque)[1], rel=1e-8)
+    # on a node, the node itself
+    node = _healthy_table_exact(stiff, "improved", 120, "load_dependent", LOAD_NODE_RATIO ** 9)
+    assert np.array_equal(node, _healthy_stage_table(stiff, "improved", 120, "load_dependent",
+                                                     LOAD_NODE_RATIO ** 9))
+
+
 def _kernel_stiffness(prep, b, cycles):
     """The stage stiffness the kernel reads for configuration ``b`` in mesh cycles
     ``cycles`` (N/m; its healthy table plus the configuration's rows)."""

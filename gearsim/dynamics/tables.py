@@ -27,24 +27,73 @@ def _law(hertz, torque) -> dict:
     return {"hertz": hertz, "torque": torque}
 
 
-@functools.lru_cache(maxsize=64)  # per contact law and load: one per load-dependent record
-def _healthy_stiffness_summary(pair, body, hertz="constant", torque=None):
-    """Peak of the healthy mesh stiffness (100 points per mesh cycle) and its mean on a fixed
-    512-point grid (N/m), cached per pair, body model and contact law (every batch of a
-    dataset needs them)."""
+LOAD_NODE_RATIO = math.sqrt(2.0)
+"""Ratio of the successive pinion torques (N·m, the powers of it) at which the healthy tables
+of a load-dependent Hertz law are evaluated: a configuration's healthy table is the cubic
+Lagrange interpolant in log torque through the four nodes around its torque, so that the
+tables of a dataset's many loads come from a few evaluations (Palmgren's secant stiffness goes
+as F^0.1, smooth in log F: the interpolant is within 1e-8 of the exact table,
+``tests/test_contact_law.py``)."""
+
+
+def _load_nodes(torque: float):
+    """The four node exponents j (torques ``LOAD_NODE_RATIO ** j``) around ``torque`` (N·m)
+    and their Lagrange weights in log torque (the node itself, weight 1, where ``torque`` is
+    one)."""
+    x = math.log(torque) / math.log(LOAD_NODE_RATIO)
+    if abs(x - round(x)) < 1e-12:  # a node, to the rounding of the logarithms
+        return [(int(round(x)), 1.0)]
+    j0 = int(math.floor(x))
+    if x == j0:
+        return [(j0, 1.0)]
+    js = [j0 - 1, j0, j0 + 1, j0 + 2]
+    out = []
+    for j in js:
+        w = 1.0
+        for m in js:
+            if m != j:
+                w *= (x - m) / (j - m)
+        out.append((j, w))
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _healthy_summary_exact(pair, body, hertz="constant", torque=None):
     law = _law(hertz, torque)
     k_max = float(mesh_stiffness(pair, body=body, **law).stiffness.max())
     k_mean = float(mesh_stiffness(pair, body=body, points_per_mesh=512, **law).stiffness.mean())
     return k_max, k_mean
 
 
+def _healthy_stiffness_summary(pair, body, hertz="constant", torque=None):
+    """Peak of the healthy mesh stiffness (100 points per mesh cycle) and its mean on a fixed
+    512-point grid (N/m), cached per pair, body model and contact law (every batch of a
+    dataset needs them); a load-dependent law's through its torque nodes
+    (:data:`LOAD_NODE_RATIO`)."""
+    if hertz == "constant":
+        return _healthy_summary_exact(pair, body, hertz, torque)
+    parts = [(w, _healthy_summary_exact(pair, body, hertz, LOAD_NODE_RATIO ** j))
+             for j, w in _load_nodes(torque)]
+    return (sum(w * v[0] for w, v in parts), sum(w * v[1] for w, v in parts))
+
+
 @functools.lru_cache(maxsize=64)
-def _healthy_stage_table(pair, body, steps_per_mesh, hertz="constant", torque=None):
-    """Healthy :func:`_stage_stiffness` of one mesh cycle on ``_angle_grid(pair, steps_per_mesh)``,
-    start values joined at the continuous nodes, cached (read-only)."""
+def _healthy_table_exact(pair, body, steps_per_mesh, hertz="constant", torque=None):
     nodes, theta_m = _angle_grid(pair, steps_per_mesh)
     k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1, hertz, torque)[0],
                            _continuous_nodes(pair, nodes))
+    k_h.flags.writeable = False
+    return k_h
+
+
+def _healthy_stage_table(pair, body, steps_per_mesh, hertz="constant", torque=None):
+    """Healthy :func:`_stage_stiffness` of one mesh cycle on ``_angle_grid(pair, steps_per_mesh)``,
+    start values joined at the continuous nodes, cached (read-only); a load-dependent law's
+    interpolated in log torque between its torque nodes (:data:`LOAD_NODE_RATIO`)."""
+    if hertz == "constant":
+        return _healthy_table_exact(pair, body, steps_per_mesh, hertz, torque)
+    k_h = sum(w * _healthy_table_exact(pair, body, steps_per_mesh, hertz, LOAD_NODE_RATIO ** j)
+              for j, w in _load_nodes(torque))
     k_h.flags.writeable = False
     return k_h
 
