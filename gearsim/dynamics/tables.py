@@ -57,7 +57,7 @@ def _load_nodes(torque: float):
     return out
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=128)
 def _healthy_summary_exact(pair, body, hertz="constant", torque=None):
     law = _law(hertz, torque)
     k_max = float(mesh_stiffness(pair, body=body, **law).stiffness.max())
@@ -77,7 +77,7 @@ def _healthy_stiffness_summary(pair, body, hertz="constant", torque=None):
     return (sum(w * v[0] for w, v in parts), sum(w * v[1] for w, v in parts))
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=512)  # per body, grid and torque node: a dataset's speed bands
 def _healthy_table_exact(pair, body, steps_per_mesh, hertz="constant", torque=None):
     nodes, theta_m = _angle_grid(pair, steps_per_mesh)
     k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1, hertz, torque)[0],
