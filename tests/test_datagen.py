@@ -892,7 +892,7 @@ def test_detectability_rows_line_up_with_every_alternative(monkeypatch):
 
     monkeypatch.setattr(detectability, "simulate_batch", constant_rows)
     monkeypatch.setattr(detectability, "nearest_single_type",
-                        lambda pair, target, start, scenario, body: (tuple(start), 0.5))
+                        lambda pair, target, start, scenario, body, **kw: (tuple(start), 0.5))
     monkeypatch.setattr(detectability, "nearest_at_severity",
                         lambda pair, faults, level, scenario, body, **kw: (tuple(faults),
                                                                            0.1 * level))
