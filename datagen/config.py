@@ -13,6 +13,7 @@ from typing import Dict, List, Optional
 
 from gearsim import ParameterError
 from gearsim._validation import check_choice, check_integer, check_nonnegative, check_positive
+from gearsim.dynamics.simulation import METHODS
 from gearsim.mesh import BODY_MODELS
 
 __all__ = ["PairConfig", "ScenarioConfig", "OperatingConfig", "DomainConfig", "DaskConfig",
@@ -193,6 +194,7 @@ class DatagenConfig:
     keep_parts: bool = False
     progress: bool = True
     body: str = "improved"
+    method: str = "exponential"         # the integrator (gearsim.simulate_batch): exponential, rk4
     pair: PairConfig = field(default_factory=PairConfig)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     operating: OperatingConfig = field(default_factory=OperatingConfig)
@@ -366,6 +368,11 @@ def validate(cfg) -> None:
     check_nonnegative("transient", cfg.transient)
     check_integer("seed", cfg.seed, minimum=0)
     check_choice("body", cfg.body, BODY_MODELS)
+    check_choice("method", cfg.method, METHODS)
+    if cfg.method == "rk4" and cfg.domain.manufacturing == "iso1328":
+        raise ParameterError("method=rk4 cannot simulate domain.manufacturing=iso1328 (the "
+                             "per-tooth deviations need the per-pair contact of "
+                             "method=exponential); use domain.manufacturing=terms with rk4")
     samples = float(cfg.record_duration) * float(cfg.sample_rate)
     if not samples < 2 ** 53:  # beyond any memory, and beyond an exact sample count
         raise ParameterError(f"record_duration x sample_rate = {samples:.3g} samples a record: "

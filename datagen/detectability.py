@@ -81,7 +81,8 @@ from .generate import prepare_config
 from .records import _with_contact_law, stiffness_law
 from .refit import (_by_loss, _contact_angles, _refit_bounds, nearest_at_severity,  # noqa: F401
                     nearest_single_type)
-from .sampling import batch_key, grid_steps, sample_instance, speed_bands
+from .records import integrator_options
+from .sampling import batch_key, sample_instance, speed_bands
 
 __all__ = ["detection_indices", "summarise", "nearest_single_type", "ORACLE_99"]
 
@@ -236,7 +237,7 @@ def detection_indices(cfg, n_instances: int | None = None, nearest: bool = False
             cases += [_with_contact_law(it, {**base, "faults": f}) for f in twins
                       if f is not None]
         res = simulate_batch(pair, cases, duration=record / cfg.sample_rate,
-                             steps_per_mesh=grid_steps(cfg, pair, body, band),
+                             **integrator_options(cfg, pair, body, band),
                              sample_rate=cfg.sample_rate, transient=cfg.transient,
                              body=body, grid_speed_range=band,
                              outputs=["housing_acceleration"])

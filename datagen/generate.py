@@ -267,7 +267,7 @@ def warm_up(cfg) -> None:
     import h5py  # noqa: F401
     simulate_batch(build_pair(cfg), [{}], duration=2.0 / cfg.sample_rate,
                    sample_rate=cfg.sample_rate, transient=0.0, body=cfg.body,
-                   outputs=cfg.channels)
+                   outputs=cfg.channels, method=cfg.method)
 
 
 def _start_method() -> str:

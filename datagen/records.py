@@ -13,7 +13,18 @@ from gearsim.dynamics import simulate_batch
 from .acquisition import acquire, noise_at_speed
 from .sampling import batch_key, grid_steps, speed_bands
 
-__all__ = ["simulate_cases", "reference_table", "write_reference_records", "stiffness_law"]
+__all__ = ["simulate_cases", "integrator_options", "reference_table", "write_reference_records",
+           "stiffness_law"]
+
+
+def integrator_options(cfg, pair, body, band) -> dict:
+    """``simulate_batch``'s integrator arguments for the config's records of speed band
+    ``band`` (rpm): its ``method``, and for ``rk4`` the grid fixed per band
+    (:func:`.sampling.grid_steps`; the exponential integrator steps by the output sample, the
+    same for every record whatever its bearings and damping)."""
+    if cfg.method == "rk4":
+        return {"method": "rk4", "steps_per_mesh": grid_steps(cfg, pair, body, band)}
+    return {"method": cfg.method}
 
 
 def simulate_cases(cfg, pair, cases) -> list:
@@ -29,10 +40,10 @@ def simulate_cases(cfg, pair, cases) -> list:
     out = [None] * len(cases)
     for (band, body, *_), members in groups.items():
         res = simulate_batch(
-            pair, [_with_contact_law(*cases[j]) for j in members], duration=record / cfg.sample_rate,
-            sample_rate=cfg.sample_rate, transient=cfg.transient, body=body,
+            pair, [_with_contact_law(*cases[j]) for j in members],
+            duration=record / cfg.sample_rate, sample_rate=cfg.sample_rate, transient=cfg.transient, body=body,
             grid_speed_range=band, outputs=cfg.channels,
-            steps_per_mesh=grid_steps(cfg, pair, body, band))
+            **integrator_options(cfg, pair, body, band))
         for row, j in enumerate(members):
             out[j] = {name: res[name][row] for name in cfg.channels}
     return out

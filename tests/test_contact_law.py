@@ -11,6 +11,7 @@ from gearsim import Crack, Operating, ParameterError
 from gearsim.dynamics import simulate_batch
 from gearsim.dynamics.grid import _stage_offsets
 from gearsim.dynamics.prepare import _prepare, _without_bearings
+from gearsim.dynamics.tables import _healthy_stiffness_summary
 from gearsim.hertz import (PALMGREN_COEFFICIENT, PALMGREN_FORCE_EXPONENT,
                            PALMGREN_WIDTH_EXPONENT, hertz_deflection, hertz_stiffness_constant)
 
@@ -110,6 +111,61 @@ def test_each_configuration_gets_the_stiffness_of_its_law_at_its_load():
     # the heavier load stiffens Palmgren's contact (F^0.1): 3x the torque, 3^0.1 on k_h
     assert prep["dk"].size > 0 and np.mean(_kernel_stiffness(prep, 2, [5])) > np.mean(
         _kernel_stiffness(prep, 1, [5]))
+
+
+def _exponential_stiffness(prep, b, angles):
+    """The mesh stiffness the exponential kernel reads for configuration ``b`` at pinion
+    angles ``angles`` (N/m): the row of each angle's mesh cycle (row 0, the constant law's
+    healthy one, where the configuration has no row of its own), at its local angle."""
+    theta_m = prep["theta_m"]
+    cyc = np.floor(angles / theta_m).astype(int)
+    out = np.empty(angles.size)
+    for i, (c, a) in enumerate(zip(cyc, angles)):
+        per = prep["period"][b]
+        r = prep["row_of_cycle"][prep["row_start"][b] + c % per] if per > 0 else 0
+        out[i] = prep["t_obj"].evaluate(max(int(r), 0), a - c * theta_m)
+    return out
+
+
+def test_each_configuration_gets_the_stiffness_of_its_law_at_its_load_exponentially():
+    from gearsim.dynamics.exponential import prepare_exponential
+    crack = Crack("pinion", 2, depth=1e-3)
+    heavy = Operating(speed_rpm=1000.0, load_torque=90.0)
+    cfgs = [{"operating": OP}, {"operating": OP, "hertz": "load_dependent"},
+            {"operating": heavy, "hertz": "load_dependent", "faults": [crack]},
+            {"operating": OP, "faults": [crack]}]
+    prep = prepare_exponential(PAIR, cfgs, 0.01, 20000.0, 0.0, 1, "improved")
+    stiff = _without_bearings(PAIR)
+    theta_m = PAIR.mesh_angle
+    # six mesh cycles (the crack's tooth 2 meshes in cycles 1-3), off the breakpoints
+    angles = ((np.arange(6)[:, None] + (np.arange(48)[None] + 0.37) / 48) * theta_m).ravel()
+    means = {}
+    for b, law, op, faults in ((0, "constant", OP, ()), (1, "load_dependent", OP, ()),
+                               (2, "load_dependent", heavy, (crack,)),
+                               (3, "constant", OP, (crack,))):
+        torque = op.load_torque * PAIR.pinion.base_radius / PAIR.gear.base_radius
+        exact = gearsim.mesh_stiffness(stiff, faults, angles=angles, hertz=law,
+                                       torque=torque).stiffness
+        got = _exponential_stiffness(prep, b, angles)
+        # the rows are cubic cells of Chebyshev interpolants to 1e-5 of the peak, a
+        # load-dependent healthy row interpolated in log torque to 1e-8
+        assert np.max(np.abs(got - exact)) < 2e-5 * exact.max(), b
+        means[b] = got[-48:].mean()  # cycle 5: healthy in every configuration
+    # each law its own healthy row; Palmgren's at 30 N·m softer than the constant law
+    # (test_a_constant_law_configuration_is_the_same_alone_or_beside_palmgrens), and the
+    # heavier load stiffens it (F^0.1)
+    assert prep["period"][1] == 1 and prep["row_of_cycle"][prep["row_start"][1]] > 0
+    assert means[1] < means[0] and means[2] > means[1]
+    assert means[3] == means[0]  # the constant law's healthy cycles: row 0, bit for bit
+    # the law's healthy row against the constant law's: the ratio of their means over a
+    # cycle is that of the laws' mean stiffnesses (which sample the contact events' jumps on
+    # 512 points, 6e-4 low on either)
+    psi = (np.arange(4096) + 0.5) / 4096 * theta_m
+    row = prep["t_obj"].evaluate(int(prep["row_of_cycle"][prep["row_start"][1]]), psi)
+    ratio = row.mean() / prep["t_obj"].evaluate(0, psi).mean()
+    k_c = _healthy_stiffness_summary(stiff, "improved")[1]
+    k_l = _healthy_stiffness_summary(stiff, "improved", "load_dependent", T_PINION)[1]
+    assert ratio == pytest.approx(k_l / k_c, rel=2e-4) and ratio < 0.9
 
 
 def test_a_constant_law_configuration_is_the_same_alone_or_beside_palmgrens():

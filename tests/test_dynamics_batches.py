@@ -50,12 +50,21 @@ def test_a_fixed_grid_makes_a_record_independent_of_its_batch():
     omega = 950.0 * 2 * np.pi / 60
     steps = design_steps_per_mesh(PAIR, k_max, omega, [soft["parameters"], stiff["parameters"]])
     assert steps > design_steps_per_mesh(PAIR, k_max, omega, [soft["parameters"]])
-    both = simulate_batch(PAIR, [soft, stiff], steps_per_mesh=steps, **RUN)
-    alone = simulate_batch(PAIR, [soft], steps_per_mesh=steps, **RUN)
+    rk4 = dict(RUN, method="rk4")
+    both = simulate_batch(PAIR, [soft, stiff], steps_per_mesh=steps, **rk4)
+    alone = simulate_batch(PAIR, [soft], steps_per_mesh=steps, **rk4)
     np.testing.assert_array_equal(both["housing_acceleration"][0],
                                   alone["housing_acceleration"][0])
     # without the fixed grid the batch's stiffest member sets it
-    own = simulate_batch(PAIR, [soft], **RUN)
+    own = simulate_batch(PAIR, [soft], **rk4)
     assert own["steps_per_mesh"] < both["steps_per_mesh"]
     with pytest.raises(ParameterError, match="steps_per_mesh .* is below"):
-        simulate_batch(PAIR, [soft, stiff], steps_per_mesh=steps - 5, **RUN)
+        simulate_batch(PAIR, [soft, stiff], steps_per_mesh=steps - 5, **rk4)
+    # the exponential integrator steps by the output sample: a record never depends on its
+    # batch's bearings or damping, and a grid of the caller's is refused
+    both = simulate_batch(PAIR, [soft, stiff], **RUN)
+    alone = simulate_batch(PAIR, [soft], **RUN)
+    np.testing.assert_array_equal(both["housing_acceleration"][0],
+                                  alone["housing_acceleration"][0])
+    with pytest.raises(ParameterError, match="steps_per_mesh sets method='rk4'"):
+        simulate_batch(PAIR, [soft], steps_per_mesh=steps, **RUN)

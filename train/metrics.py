@@ -26,37 +26,52 @@ from .datasets import _same_file, generation_seed
 from .report import _plot_by_snr, _plot_confusion, _write_predictions
 
 
-def _predict(model, loader, device, where="the model", scales=None):
-    """Every window's predicted classes, probabilities and true classes; the model's outputs
-    must be finite (:func:`train.integrity.check_finite_outputs`: a broken model is an error
-    naming ``where``, not a column of class 0). ``scales``, a list, gets each batch's window
-    standard deviations per channel in normalised units (raw inputs only)."""
+def _logits(model, loader, device, ood=None, where="the model", scales=None):
+    """Every window's logits per task (and the fault-size head's outputs), the true labels
+    and, with ``ood`` (``(channels, sample_rate, ranges)`` of :func:`train.ood.ood_flags`),
+    each raw window's out-of-distribution reasons. The model's outputs must be finite
+    (:func:`train.integrity.check_finite_outputs`: a broken model is an error naming
+    ``where``, not a column of class 0). ``scales``, a list, gets each batch's window
+    standard deviations and means per channel in normalised units."""
     model.eval()
-    preds = {t: [] for t in TASKS}
-    probs = {t: [] for t in TASKS}
+    logits = {t: [] for t in TASKS}
     truth = {t: [] for t in TASKS}
-    sizes = []
+    sizes, flags = [], []
     seen = 0
     with torch.no_grad():
         for x, y in loader:
-            if scales is not None and isinstance(x, torch.Tensor):
-                scales.append((x.double().std(dim=-1, unbiased=False).numpy(),
-                               x.double().mean(dim=-1).numpy()))
+            raw = x.get("signal") if isinstance(x, dict) else x
+            if scales is not None and isinstance(raw, torch.Tensor):
+                scales.append((raw.double().std(dim=-1, unbiased=False).numpy(),
+                               raw.double().mean(dim=-1).numpy()))
             out = model(_to(x, device))
             check_finite_outputs(out, where, seen)
             seen += _batch_size(x)
             for t in TASKS:
-                p = torch.softmax(out[t].float(), dim=1).cpu()
-                probs[t].append(p)
-                preds[t].append(p.argmax(1))
+                logits[t].append(out[t].float().cpu())
                 truth[t].append(y[t])
             if "fault_size" in out:
                 sizes.append(out["fault_size"].float().cpu())
-    probs = {t: torch.cat(probs[t]).numpy() for t in TASKS}
-    if sizes:  # a model with the fault-size head: its estimates ride along with the classes'
-        probs["fault_size"] = torch.cat(sizes).numpy()
-    return ({t: torch.cat(preds[t]).numpy() for t in TASKS}, probs,
-            {t: torch.cat(truth[t]).numpy() for t in TASKS})
+            if ood is not None and raw is not None:
+                from .ood import ood_flags
+                flags += ood_flags(raw.numpy(), *ood)
+    out = {t: torch.cat(logits[t]).numpy() for t in TASKS}
+    if sizes:
+        out["fault_size"] = torch.cat(sizes).numpy()
+    return out, {t: torch.cat(truth[t]).numpy() for t in TASKS}, flags
+
+
+def _predict(model, loader, device, temperature=None, where="the model"):
+    """Predicted classes, class probabilities (the logits over the task's ``temperature``,
+    a dict; 1 where not given) and the true labels of every window of ``loader``; the
+    outputs must be finite (:func:`_logits`)."""
+    from .calibration import softmax
+    logits, truth, _ = _logits(model, loader, device, where=where)
+    temperature = temperature or {}
+    probs = {t: softmax(logits[t], temperature.get(t, 1.0)) for t in TASKS}
+    if "fault_size" in logits:  # a model with the fault-size head: its estimates ride along
+        probs["fault_size"] = logits["fault_size"]
+    return {t: probs[t].argmax(1) for t in TASKS}, probs, truth
 
 
 def _metrics(pred, truth) -> dict:
@@ -124,7 +139,7 @@ def _resolve_split(split, path, info, paths, checkpoints) -> str:
 
 
 def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
-             eval_turns=None, device="auto") -> dict:
+             eval_turns=None, device="auto", reference="auto") -> dict:
     """Metrics of a checkpoint on a dataset split; with ``out_dir`` the figures and every
     window's predictions (``predictions_<dataset>_<split>.csv``) written there.
 
@@ -134,7 +149,18 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     ``eval_turns`` (synchronous-average models only) overrides the checkpoint's number of
     turns of the averages whose logits are averaged (``SynchronousAverages.eval_turns``).
     ``device``: ``auto`` (CUDA when present, else the CPU), ``cpu``, ``cuda`` or ``cuda:N``.
+    ``reference``: diagnose each window against its instance's healthy reference record
+    (``/reference/signals``; ``True``), without (``False``), or ``"auto"``: with, where the
+    checkpoints were trained with references and the dataset holds them.
+
+    The class probabilities are the logits over the checkpoint's temperatures (fitted on its
+    validation split after training, with or without references as evaluated; 1 for
+    checkpoints without): ``calibration`` gives per task the expected calibration error with
+    them and without (``ece``, ``ece_uncalibrated``). Where the checkpoint holds the training
+    data's input ranges, ``out_of_distribution`` is the share of windows that :func:`train.ood.
+    ood_flags` flags.
     """
+    from .calibration import expected_calibration_error, softmax
     device = _device(device, "device")
     paths = [checkpoint] if isinstance(checkpoint, (str, Path)) else list(checkpoint)
     if not paths:
@@ -143,30 +169,48 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     models = [load_checkpoint(c) for c in paths]
     split = _resolve_split(split, path, info, paths, [ck for _, ck in models])
     idx = split_indices(path, split)
-    summed, truth = None, None  # the members' probabilities summed: the mean's argmax
+    use_reference = _use_reference(reference, models, paths, info, path)
+    summed, plain, truth = None, None, None  # the members' probabilities summed: the mean's argmax
     sizes = []  # the fault-size estimates of the members that have the head
+    flags = None
     if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
         raise ParameterError(f"out_dir={out_dir} is a file, not a directory")
     set_eval_turns([m for m, _ in models], eval_turns, paths)
     notes = []
     for c, (model, ck) in zip(paths, models):
         _check_reads(ck, c, info, path)
-        ds = GearWindows(path, idx, ck["mean"], ck["std"])
+        ds = GearWindows(path, idx, ck["mean"], ck["std"], reference=use_reference)
+        ranges = ck.get("input_ranges") if flags is None else None
         scales = []
-        _, probs, truth = _predict(model.to(device), _loader(ds, batch_size, False, 0, 0),
-                                   device, f"checkpoint {c} on {path}", scales)
+        logits, truth, member_flags = _logits(
+            model.to(device), _loader(ds, batch_size, False, 0, 0), device,
+            (info["channels"], info["sample_rate"], ranges, ck) if ranges else None,
+            f"checkpoint {c} on {path}", scales)
+        if ranges:
+            flags = member_flags
         std = np.asarray(ck["std"])[None, :]  # back in the signals' units
-        raw = np.concatenate([s for s, _ in scales]) * std
+        raw_scales = np.concatenate([s for s, _ in scales]) * std
         means = np.concatenate([m for _, m in scales]) * std + np.asarray(ck["mean"])[None, :]
         angles = [i for i, n in enumerate(info["channels"]) if n in ANGLE_CHANNELS]
         notes += [f"{path} against checkpoint {c}: {w}" for w in
-                  check_inputs(raw, ck, f"{path} [{split}]", skip=angles, means=means)]
-        if "fault_size" in probs:
-            sizes.append(fault_sizes_in_si(probs["fault_size"], ck))
-        summed = ({t: probs[t] for t in TASKS} if summed is None
-                  else {t: summed[t] + probs[t] for t in TASKS})
+                  check_inputs(raw_scales, ck, f"{path} [{split}]", skip=angles, means=means)]
+        temperature = ck.get("temperature_reference" if use_reference else "temperature") or {}
+        probs = {t: softmax(logits[t], temperature.get(t, 1.0)) for t in TASKS}
+        raw = {t: softmax(logits[t]) for t in TASKS}
+        if "fault_size" in logits:
+            sizes.append(fault_sizes_in_si(logits["fault_size"], ck))
+        summed = probs if summed is None else {t: summed[t] + probs[t] for t in TASKS}
+        plain = raw if plain is None else {t: plain[t] + raw[t] for t in TASKS}
     pred = {t: np.argmax(summed[t], axis=1) for t in TASKS}
     m = _metrics(pred, truth)
+    k = len(paths)
+    m["calibration"] = {t: {"ece": expected_calibration_error(summed[t] / k, truth[t]),
+                            "ece_uncalibrated": expected_calibration_error(plain[t] / k,
+                                                                           truth[t])}
+                        for t in TASKS}
+    m["reference"] = bool(use_reference)
+    if flags is not None:
+        m["out_of_distribution"] = float(np.mean([bool(f) for f in flags])) if flags else 0.0
     if sizes and instance_column(path, idx, "faults") is not None:
         target, scales = fault_size_targets(path, idx)
         m["fault_size"] = _size_errors(np.mean(sizes, axis=0), target * scales)
@@ -181,9 +225,30 @@ def evaluate(checkpoint, path, split="test", batch_size=64, out_dir=None,
     if notes:
         m["warnings"] = notes
     if out_dir is not None:
-        _write_evaluation(Path(out_dir), m, path, split, idx, pred,
-                          {t: summed[t] / len(paths) for t in TASKS}, truth)
+        _write_evaluation(Path(out_dir), m, path, split + ("_reference" if use_reference else ""),
+                          idx, pred, {t: summed[t] / k for t in TASKS}, truth)
     return m
+
+
+def _use_reference(reference, models, paths, info, path) -> bool:
+    """Whether :func:`evaluate` diagnoses against the reference records (its ``reference``:
+    ``"auto"``, ``True`` or ``False``); a ParameterError where it is asked to and a model
+    cannot or the dataset has none."""
+    if reference not in ("auto", True, False):
+        raise ParameterError(f"reference must be auto, true or false, got {reference!r}")
+    able = [getattr(m, "accepts_reference", False) and getattr(m, "reference", False)
+            for m, _ in models]
+    trained = [bool(ck.get("reference")) for _, ck in models]
+    if reference == "auto":
+        return bool(info.get("reference")) and all(a and t for a, t in zip(able, trained))
+    if reference and not all(able):
+        bad = [str(c) for c, a in zip(paths, able) if not a]
+        raise ParameterError(f"reference=true: {', '.join(bad)} cannot compare with a reference "
+                             "record (only model=tooth_cnn with model.reference=true can)")
+    if reference and not info.get("reference"):
+        raise ParameterError(f"reference=true: {path} holds no reference records (generate it "
+                             "with reference.record=true)")
+    return bool(reference)
 
 
 def _check_reads(ck, checkpoint, info, path) -> None:
