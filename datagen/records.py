@@ -41,7 +41,8 @@ def simulate_cases(cfg, pair, cases) -> list:
     for (band, body, *_), members in groups.items():
         res = simulate_batch(
             pair, [_with_contact_law(*cases[j]) for j in members],
-            duration=record / cfg.sample_rate, sample_rate=cfg.sample_rate, transient=cfg.transient, body=body,
+            duration=record / cfg.sample_rate, sample_rate=cfg.sample_rate,
+            transient=cfg.transient, body=body,
             grid_speed_range=band, outputs=cfg.channels,
             **integrator_options(cfg, pair, body, band))
         for row, j in enumerate(members):

@@ -1,6 +1,7 @@
 """The contact law of a configuration's mesh stiffness (the dynamics' ``hertz`` key) and of a
 dataset's instances (``domain.hertz_probabilities``), and the crack path in the datasets."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -286,3 +287,38 @@ def test_the_oracle_simulates_and_refits_each_instance_with_its_law(monkeypatch)
     refit.nearest_at_severity(pair, it["faults"], 2 if level != 2 else 1, cfg.scenario,
                               body=it["body"], own_level=level, max_evaluations=3, law=law)
     assert fitted and set(fitted) == {("load_dependent", law["torque"])}
+
+
+class _UniformSeparation:
+    """The same separation (m) on every pair slot: the model's mean transmission error."""
+
+    def __init__(self, pair, depth):
+        self.pair, self.depth = pair, depth
+
+    def separation(self, angle):
+        angle = np.asarray(angle, dtype=float)
+        return np.full(angle.shape + (self.pair.max_pairs,), self.depth)
+
+    def key(self):
+        return f"uniform-{self.depth!r}"
+
+
+def test_a_load_dependent_configuration_with_per_pair_contact_reads_its_laws_shares():
+    # sum_i k_i (delta - e) over the pairs in contact is k (delta - e): with one separation on
+    # every pair the per-pair contact (the pair slots' shares of the law's healthy row) is the
+    # total-stiffness model (the law's healthy row) with that mean transmission error
+    from gearsim.dynamics import DynamicParameters
+    kw = dict(duration=0.01, transient=0.03, oversample=1, sample_rate=80_000.0)
+    par = DynamicParameters(housing=gearsim.HousingModel(anti_alias_cutoff=0.1))
+    law = {"operating": OP, "hertz": "load_dependent"}
+    a = simulate_batch(PAIR, [{**law, "tooth_separation": _UniformSeparation(PAIR, 1e-6),
+                               "parameters": par}], **kw)
+    b = simulate_batch(PAIR, [{**law, "parameters": dataclasses.replace(
+        par, transmission_error_mean=1e-6)}], **kw)
+    c = simulate_batch(PAIR, [{"operating": OP, "parameters": dataclasses.replace(
+        par, transmission_error_mean=1e-6)}], **kw)
+    rms = lambda x: float(np.sqrt(np.mean(x ** 2)))  # noqa: E731
+    # b steps four samples at once: its own truncation error, 2.5e-6 of the RMS
+    assert rms(a["dte"][0] - 1e-6 - b["dte"][0]) < 1e-5 * rms(b["dte"][0])
+    # and the law is not the constant one: the softer contact deflects the mesh more
+    assert b["dte"][0].mean() > 1.05 * c["dte"][0].mean()

@@ -317,9 +317,9 @@ def fault_rows(pair: GearPair, faults: tuple, body: str, torque, pairs: bool = F
     ``faults`` are fault objects; ``torque`` the pinion torque (N·m) that sets the contact
     band of a spall's edges (None: a line contact) and the load of the Hertz law ``hertz``
     (required for ``"load_dependent"``; its rows are exact at this torque, and a cycle the
-    fault does not touch is compared with the law's healthy row). Returns ``row_of`` (period,): per mesh
-    cycle its row or -1 (healthy), and the :class:`StiffnessRows` of those rows (None where no
-    cycle differs from the healthy one). Cached for hashable faults (see
+    fault does not touch is compared with the law's healthy row). Returns ``row_of``
+    (period,): per mesh cycle its row or -1 (healthy), and the :class:`StiffnessRows` of those
+    rows (None where no cycle differs from the healthy one). Cached for hashable faults (see
     :func:`_fault_rows_cached`).
     """
     try:
