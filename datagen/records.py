@@ -13,7 +13,8 @@ from gearsim.dynamics import simulate_batch
 from .acquisition import acquire, noise_at_speed
 from .sampling import batch_key, grid_steps, speed_bands
 
-__all__ = ["simulate_cases", "integrator_options", "reference_table", "write_reference_records"]
+__all__ = ["simulate_cases", "integrator_options", "reference_table", "write_reference_records",
+           "stiffness_law"]
 
 
 def integrator_options(cfg, pair, body, band) -> dict:
@@ -39,13 +40,36 @@ def simulate_cases(cfg, pair, cases) -> list:
     out = [None] * len(cases)
     for (band, body, *_), members in groups.items():
         res = simulate_batch(
-            pair, [cases[j][1] for j in members], duration=record / cfg.sample_rate,
-            sample_rate=cfg.sample_rate, transient=cfg.transient, body=body,
+            pair, [_with_contact_law(*cases[j]) for j in members],
+            duration=record / cfg.sample_rate, sample_rate=cfg.sample_rate,
+            transient=cfg.transient, body=body,
             grid_speed_range=band, outputs=cfg.channels,
             **integrator_options(cfg, pair, body, band))
         for row, j in enumerate(members):
             out[j] = {name: res[name][row] for name in cfg.channels}
     return out
+
+
+def _with_contact_law(inst, configuration) -> dict:
+    """The configuration with the instance's Hertz law (its ``hertz``, drawn by
+    ``datagen.parts.draw_physics``) where that is not the constant law (the dynamics' default,
+    the key then left out)."""
+    law = inst.get("hertz", "constant")
+    if law == "constant" or "hertz" in configuration:
+        return configuration
+    return {**configuration, "hertz": law}
+
+
+def stiffness_law(pair, inst, operating=None) -> dict:
+    """The instance's Hertz law as ``gearsim.mesh_stiffness`` takes it: ``{}`` for the
+    constant law, else ``hertz`` and the pinion ``torque`` (N·m) of the mean load of
+    ``operating`` (default the instance's), as the dynamics evaluates it."""
+    law = inst.get("hertz", "constant")
+    if law == "constant":
+        return {}
+    op = operating or inst["operating"]
+    return {"hertz": law,
+            "torque": float(op.load_torque * pair.pinion.base_radius / pair.gear.base_radius)}
 
 
 def _windows(cfg, it, rec, noise_seed, starts, dest, sigma=None, speed_ratio=1.0):

@@ -39,8 +39,8 @@ from .._validation import ParameterError, check_integer, check_nonnegative, chec
 from ..geometry import GearPair
 from . import _exp_kernel as K
 from .linear import _bearings, equivalent_mass
-from .prepare import (_P, _batch_arrays, _configurations, _speed_range, _without_bearings,
-                      spall_torque)
+from .prepare import (_P, _batch_arrays, _configurations, _contact_law, _speed_range,
+                      _without_bearings, spall_torque)
 from .propagator import (TABLE_RANGE, dense_layout, linear_model, propagator_tables,
                          table_layout)
 from .stiffness import CELLS_PER_MESH, concatenate_rows, fault_rows, healthy_rows
@@ -190,7 +190,7 @@ def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, t
     sample_rate = check_positive("sample_rate", sample_rate)
     transient = check_nonnegative("transient", transient)
     ops, pars, faults_list, phis, extra = _configurations(pair, configurations,
-                                                          ("tooth_separation",))
+                                                          ("tooth_separation", "hertz"))
     for par in pars:
         _bearings(pair, par)
     n_h = len(pars[0].housing.frequencies)
@@ -200,10 +200,14 @@ def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, t
     B = len(ops)
     seps = [_check_separation(pair, e["tooth_separation"], f"configurations[{i}]")
             for i, e in enumerate(extra)]
+    laws = [_contact_law(pair, op, e["hertz"], i) for i, (op, e) in enumerate(zip(ops, extra))]
     stiff = _without_bearings(pair)
     k_max, k_mean = _healthy_stiffness_summary(stiff, body)
+    # per configuration the healthy peak and mean stiffness of its contact law (N/m)
+    summaries = [(k_max, k_mean) if law is None else _healthy_stiffness_summary(stiff, body, *law)
+                 for law in laws]
     arr = _batch_arrays(pair, ops, pars, sample_rate, anti_alias_rate, duration, transient,
-                        k_mean, n_h)
+                        [m for _, m in summaries], n_h)
     h = 1.0 / (sample_rate * substeps)
     theta_m = pair.mesh_angle
 
@@ -214,7 +218,10 @@ def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, t
         key = (float(params[_P["c_q"], b]), float(params[_P["damping_factor"], b]),
                float(pars[b].bearing_stiffness_scale), float(pars[b].bearing_damping_scale))
         table_of[b] = keys.setdefault(key, len(keys))
-    k_top = TABLE_RANGE * k_max
+    # the constant law's range, widened only where a contact law's healthy peak exceeds it
+    # (so that the constant law's configurations keep their tables in a mixed batch)
+    peak = max(k for k, _ in summaries)
+    k_top = TABLE_RANGE * (k_max if peak <= TABLE_RANGE * k_max else peak)
     P = STEP_SAMPLES
     models, big, small, dense = [], [], [], []
     for (c_q, damping_factor, k_scale, c_scale) in keys:
@@ -231,7 +238,8 @@ def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, t
     A0fs = np.ascontiguousarray(np.stack([m.A0_full for m in models]))
     rate_max = np.array([_rate_max(m, key[1], k_top) for m, key in zip(models, keys)])
 
-    # stiffness rows: the healthy row first, then each configuration's fault rows
+    # stiffness rows: the healthy row first, then per configuration the healthy row of its
+    # contact law (a load-dependent one) and its fault rows
     want_pairs = any(s is not None for s in seps)
     total_parts = [healthy_rows(stiff, body)]
     pair_parts = [healthy_rows(stiff, body, True)] if want_pairs else []
@@ -244,17 +252,28 @@ def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, t
         use_pairs = seps[b] is not None
         if use_pairs:
             n_pairs_cfg[b] = pair.max_pairs
-        if not faults:
-            continue
-        faults, shift = _normalised_faults(faults)
-        row_of, rows = fault_rows(stiff, faults, body, spall_torque(pair, faults, ops[b]),
-                                 use_pairs)
+        parts = pair_parts if use_pairs else total_parts
+        healthy = 0  # the row of a healthy cycle: the constant law's, or its law's own
+        if laws[b] is not None:
+            healthy = n_rows[use_pairs]
+            parts.append(healthy_rows(stiff, body, use_pairs, *laws[b]))
+            n_rows[use_pairs] += 1
+        rows = None
+        if faults:
+            faults, shift = _normalised_faults(faults)
+            torque = spall_torque(pair, faults, ops[b]) if laws[b] is None else laws[b][1]
+            law = () if laws[b] is None else (laws[b][0],)
+            row_of, rows = fault_rows(stiff, faults, body, torque, use_pairs, *law)
         if rows is None:
+            if healthy:
+                period[b] = 1
+                row_start[b] = sum(r.size for r in row_of_all)
+                row_of_all.append(np.array([healthy], dtype=np.int64))
             continue
         period[b] = row_of.size
         row_start[b] = sum(r.size for r in row_of_all)
         base = n_rows[use_pairs]
-        row_of_all.append(np.where(row_of >= 0, row_of + base, 0)[
+        row_of_all.append(np.where(row_of >= 0, row_of + base, healthy)[
             (np.arange(row_of.size) - shift) % row_of.size])
         (pair_parts if use_pairs else total_parts).append(rows)
         n_rows[use_pairs] += rows.rows
@@ -285,7 +304,7 @@ def prepare_exponential(pair: GearPair, configurations, duration, sample_rate, t
         offset += coef.size
     sep_arr = np.concatenate(blocks) if blocks else np.zeros(1)
 
-    per_step = np.array([_samples_per_step(pair, ops[b], pars[b], k_max, k_mean, P * h)
+    per_step = np.array([_samples_per_step(pair, ops[b], pars[b], *summaries[b], P * h)
                          for b in range(B)], dtype=np.int64)
     state_full = arr["state0"][:, :10]
     state0 = np.ascontiguousarray((state_full @ model.lift).T)  # (n, B), reduced coordinates

@@ -13,6 +13,7 @@ import numpy as np
 
 from .._validation import ParameterError, check_finite, check_integer, check_nonnegative, check_positive
 from ..geometry import GearPair
+from ..hertz import HERTZ_LAWS
 from ..presets import OPERATING_POINTS
 from .grid import ACCURATE_STEP, STABLE_STEP, _angle_grid, _continuous_nodes
 from .linear import _bearings, _fastest_rates, equivalent_mass
@@ -155,6 +156,18 @@ def design_steps_per_mesh(pair: GearPair, k_max: float, omega_min: float, pars) 
         pair.mesh_angle / omega_min * max(lam_real / STABLE_STEP, lam_osc / ACCURATE_STEP))))
 
 
+def _contact_law(pair: GearPair, op: Operating, hertz, i: int):
+    """A configuration's contact law as the stiffness tables take it: None for the constant
+    Hertz law (the tables shared by every configuration), else ``(law, pinion torque in N·m)``,
+    the torque of the mean load, ``op.load_torque r_bp / r_bg`` (the stiffness follows the
+    load's mean, not its fluctuation)."""
+    if hertz is None or hertz == "constant":
+        return None
+    from .._validation import check_choice
+    check_choice(f"configurations[{i}].hertz", hertz, HERTZ_LAWS)
+    return hertz, float(op.load_torque * pair.pinion.base_radius / pair.gear.base_radius)
+
+
 CONFIGURATION_KEYS = ("faults", "operating", "parameters", "initial_angle")
 
 
@@ -190,9 +203,10 @@ def _configurations(pair: GearPair, configurations, extra_keys=()):
 
 
 def _batch_arrays(pair: GearPair, ops, pars, sample_rate, anti_alias_rate, duration,
-                  transient, k_mean, n_h):
+                  transient, k_means, n_h):
     """The per-configuration arrays both integrators read: constants, housing modes, shaft-angle
-    terms, initial states, the output grid and the sensor chains."""
+    terms, initial states (at the configurations' healthy mean stiffnesses ``k_means``, N/m),
+    the output grid and the sensor chains."""
     params = np.stack([_param_vector(pair, op, par, anti_alias_rate or sample_rate)
                        for op, par in zip(ops, pars)])
     housing = np.stack([np.column_stack([2 * np.pi * np.array(p.housing.frequencies),
@@ -218,7 +232,7 @@ def _batch_arrays(pair: GearPair, ops, pars, sample_rate, anti_alias_rate, durat
     terms_k = np.ascontiguousarray(terms.transpose(2, 1, 0))  # (3, n_terms, B)
     # initial state at the mean stiffness of a fixed grid (not of the integration grid, so that
     # runs on different grids start identically)
-    state0 = np.stack([_initial_state(pair, op, par, k_mean, n_h, housing[i])
+    state0 = np.stack([_initial_state(pair, op, par, k_means[i], n_h, housing[i])
                        for i, (op, par) in enumerate(zip(ops, pars))])
     n_out = int(round(duration * sample_rate))
     # the sensor chain runs on the output grid from t = 0 on (n_pre instants before the record)
@@ -270,7 +284,8 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     duration = check_positive("duration", duration)
     sample_rate = check_positive("sample_rate", sample_rate)
     transient = check_nonnegative("transient", transient)
-    ops, pars, faults_list, phis, _ = _configurations(pair, configurations)
+    ops, pars, faults_list, phis, extra = _configurations(pair, configurations, ("hertz",))
+    laws = [_contact_law(pair, op, e["hertz"], i) for i, (op, e) in enumerate(zip(ops, extra))]
     for par in pars:
         _bearings(pair, par)
     B = len(configurations)
@@ -289,6 +304,10 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     # the pair without them, shared by pairs that differ in their bearings alone
     stiff = _without_bearings(pair)
     k_max, k_mean = _healthy_stiffness_summary(stiff, body)
+    k_means = [k_mean if law is None else _healthy_stiffness_summary(stiff, body, *law)[1]
+               for law in laws]
+    for law in set(laws) - {None}:  # a contact law stiffer than the constant one
+        k_max = max(k_max, _healthy_stiffness_summary(stiff, body, *law)[0])
     design = substeps * design_steps_per_mesh(pair, k_max, omega_min, pars)
     if steps_per_mesh is None:
         steps_per_mesh = design
@@ -309,27 +328,38 @@ def _prepare(pair: GearPair, configurations, duration, sample_rate, transient, s
     row_start = np.zeros(B, dtype=np.int64)
     rows_all, dk_rows = [], []
     for b, faults in enumerate(faults_list):
+        law = laws[b] or ()
+        base = None  # the row of a healthy cycle: none (k_h), or the contact law's difference
+        if law:
+            base = len(dk_rows)
+            dk_rows.append(_healthy_stage_table(stiff, body, steps_per_mesh, *law) - k_h)
         if not faults:
+            if base is not None:
+                period[b] = 1
+                row_start[b] = sum(len(r) for r in rows_all)
+                rows_all.append(np.array([base], dtype=np.int64))
             continue
         faults, shift = _normalised_faults(faults)  # fault objects (_checked_faults)
-        torque = spall_torque(pair, faults, ops[b])
+        # the mean load's torque: a spall's contact band, and the load-dependent law's load
+        args = (spall_torque(pair, faults, ops[b]),) if not law else (law[1], law[0])
         try:
             hash(faults)
         except TypeError:  # a fault given by an array or a function: not cached
-            row_of, diff = _fault_table.__wrapped__(stiff, faults, body, steps_per_mesh, torque)
+            row_of, diff = _fault_table.__wrapped__(stiff, faults, body, steps_per_mesh, *args)
         else:
-            row_of, diff = _fault_table(stiff, faults, body, steps_per_mesh, torque)
+            row_of, diff = _fault_table(stiff, faults, body, steps_per_mesh, *args)
         period[b] = row_of.size
         row_start[b] = sum(len(r) for r in rows_all)
         # the cycle of the table's faults c - shift is cycle c of this configuration's
-        rows_all.append(np.where(row_of >= 0, row_of + len(dk_rows), -1)[
+        rows_all.append(np.where(row_of >= 0, row_of + len(dk_rows),
+                                 -1 if base is None else base)[
             (np.arange(row_of.size) - shift) % row_of.size])
-        dk_rows.extend(diff)
+        dk_rows.extend(diff if base is None else diff + dk_rows[base])
     row_of_cycle = np.concatenate(rows_all) if rows_all else np.zeros(1, dtype=np.int64)
     dk = np.stack(dk_rows) if dk_rows else np.zeros((1, n_m, 3))
 
     arr = _batch_arrays(pair, ops, pars, sample_rate, anti_alias_rate, duration, transient,
-                        k_mean, n_h)
+                        k_means, n_h)
     terms_k, n_te, n_sp, n_ld = arr["terms"], arr["n_te"], arr["n_sp"], arr["n_ld"]
     state0, params_k, housing_k = arr["state0"], arr["params"], arr["housing_k"]
     chain, n_modes, n_pre = arr["chain"], arr["n_modes"], arr["n_pre"]

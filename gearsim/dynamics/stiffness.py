@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from .._chebyshev import barycentric_matrix, lobatto
+from .._validation import ParameterError
 from ..geometry import GearPair
 from ..mesh import fault_period_cycles, mesh_stiffness
 from .grid import _contact_events
@@ -141,16 +142,19 @@ def _differentiation(m):
     return D
 
 
-def _sample(pair, faults, body, torque, angles, pairs):
+def _sample(pair, faults, body, torque, angles, pairs, hertz="constant"):
     """Channels (n, C) of :func:`gearsim.mesh_stiffness` at pinion angles ``angles``: the mesh
-    stiffness, or (``pairs``) each pair slot's share."""
-    ms = mesh_stiffness(pair, faults=faults, body=body, angles=angles, torque=torque)
+    stiffness, or (``pairs``) each pair slot's share, with the Hertz law ``hertz`` at the
+    pinion torque ``torque`` (N·m; with the constant law it sets a spall's contact band)."""
+    law = {} if hertz == "constant" else {"hertz": hertz}
+    ms = mesh_stiffness(pair, faults=faults, body=body, angles=angles, torque=torque, **law)
     if not pairs:
         return ms.stiffness[:, None]
     return np.ascontiguousarray(ms.pair_stiffness)
 
 
-def _build_rows(pair, faults, body, torque, row_cycles, row_breaks, pairs, k_scale):
+def _build_rows(pair, faults, body, torque, row_cycles, row_breaks, pairs, k_scale,
+                hertz="constant"):
     """Rows for the mesh cycles ``row_cycles`` (int), each cut at ``row_breaks[i]`` (sorted
     local angles in (0, theta_m)) and at the contact events. At most three calls of
     :func:`gearsim.mesh_stiffness` for all the rows together."""
@@ -176,7 +180,8 @@ def _build_rows(pair, faults, body, torque, row_cycles, row_breaks, pairs, k_sca
     m = FIRST_RULE
     x_m, _ = lobatto(m)
     all_p = np.arange(P)
-    vals = _sample(pair, faults, body, torque, angles(x_m, all_p).ravel(), pairs).reshape(
+    vals = _sample(pair, faults, body, torque, angles(x_m, all_p).ravel(), pairs,
+                   hertz).reshape(
         P, m + 1, -1)
     rules = {p: (m, vals[p]) for p in range(P)}
     tol = INTERPOLATION_TOLERANCE * k_scale
@@ -200,7 +205,7 @@ def _build_rows(pair, faults, body, torque, row_cycles, row_breaks, pairs, k_sca
         x2, _ = lobatto(2 * m)
         new = x2[1::2]
         v_new = _sample(pair, faults, body, torque, angles(new, np.array(bad)).ravel(),
-                        pairs).reshape(len(bad), m, -1)
+                        pairs, hertz).reshape(len(bad), m, -1)
         for i, p in enumerate(bad):
             v = np.empty((2 * m + 1, v_new.shape[-1]))
             v[::2], v[1::2] = rules[p][1], v_new[i]
@@ -240,7 +245,7 @@ def _build_rows(pair, faults, body, torque, row_cycles, row_breaks, pairs, k_sca
             e = np.clip(edges, a + eps, b - eps)
             cells = e[:-1, None] + np.diff(e)[:, None] * pts[None]
             ang.append(row_cycles[pieces[p][0]] * theta_m + cells.ravel())
-        v = _sample(pair, faults, body, torque, np.concatenate(ang), pairs)
+        v = _sample(pair, faults, body, torque, np.concatenate(ang), pairs, hertz)
         i0 = 0
         # cubic through four equally spaced points, in u (the cell, [0, 1])
         V = np.linalg.inv(np.vander(pts, 4, increasing=True))
@@ -273,34 +278,64 @@ def _build_rows(pair, faults, body, torque, row_cycles, row_breaks, pairs, k_sca
                          bins=bins, theta_m=theta_m)
 
 
-@functools.lru_cache(maxsize=16)
-def healthy_rows(pair: GearPair, body: str, pairs: bool = False) -> StiffnessRows:
-    """The healthy mesh cycle as one row (cached per pair, body model and channels)."""
+def healthy_rows(pair: GearPair, body: str, pairs: bool = False, hertz: str = "constant",
+                 torque: float | None = None) -> StiffnessRows:
+    """The healthy mesh cycle as one row, with the Hertz law ``hertz`` at the pinion torque
+    ``torque`` (N·m). The constant law's row is exact (cached per pair, body model and
+    channels); a load-dependent law's is the cubic Lagrange interpolant in log torque through
+    the rows at the four torque nodes around ``torque`` (:data:`.tables.LOAD_NODE_RATIO`, as
+    the rk4 tables), so that a dataset's many loads share a few evaluations: the rows of the
+    nodes have the same cells (the healthy row is cut at the contact events alone), and their
+    cubics' coefficients are combined with the Lagrange weights."""
+    if hertz == "constant":
+        return _healthy_rows_exact(pair, body, pairs)
+    from .tables import LOAD_NODE_RATIO, _load_nodes
+    if torque is None:
+        raise ParameterError(f"the {hertz!r} Hertz law needs a torque (N·m)")
+    parts = [(w, _healthy_rows_exact(pair, body, pairs, hertz, LOAD_NODE_RATIO ** j))
+             for j, w in _load_nodes(torque)]
+    ref = parts[0][1]
+    for _, r in parts[1:]:
+        if not (np.array_equal(r.start, ref.start) and np.array_equal(r.brk, ref.brk)):
+            raise AssertionError("healthy rows at the torque nodes differ in their cells")
+    coef = np.ascontiguousarray(sum(w * r.coef for w, r in parts))
+    _readonly(coef)
+    return dataclasses.replace(ref, coef=coef)
+
+
+@functools.lru_cache(maxsize=128)  # per pair, body, channels and torque node
+def _healthy_rows_exact(pair, body, pairs=False, hertz="constant", torque=None):
     from .tables import _healthy_stiffness_summary
-    k_max, _ = _healthy_stiffness_summary(pair, body)
-    return _build_rows(pair, (), body, None, [0], [np.zeros(0)], pairs, k_max)
+    k_max, _ = _healthy_stiffness_summary(pair, body, hertz, torque)
+    return _build_rows(pair, (), body, torque, [0], [np.zeros(0)], pairs, k_max, hertz)
 
 
-def fault_rows(pair: GearPair, faults: tuple, body: str, torque, pairs: bool = False):
+def fault_rows(pair: GearPair, faults: tuple, body: str, torque, pairs: bool = False,
+               hertz: str = "constant"):
     """Rows of a faulty configuration over its fault period.
 
     ``faults`` are fault objects; ``torque`` the pinion torque (N·m) that sets the contact
-    band of a spall's edges (None: a line contact). Returns ``row_of`` (period,): per mesh
-    cycle its row or -1 (healthy), and the :class:`StiffnessRows` of those rows (None where no
-    cycle differs from the healthy one). Cached for hashable faults (see
+    band of a spall's edges (None: a line contact) and the load of the Hertz law ``hertz``
+    (required for ``"load_dependent"``; its rows are exact at this torque, and a cycle the
+    fault does not touch is compared with the law's healthy row). Returns ``row_of``
+    (period,): per mesh cycle its row or -1 (healthy), and the :class:`StiffnessRows` of those
+    rows (None where no cycle differs from the healthy one). Cached for hashable faults (see
     :func:`_fault_rows_cached`).
     """
     try:
         hash(faults)
     except TypeError:
-        return _fault_rows.__wrapped__(pair, faults, body, torque, pairs)
-    return _fault_rows(pair, faults, body, torque, pairs)
+        return _fault_rows.__wrapped__(pair, faults, body, torque, pairs, hertz)
+    return _fault_rows(pair, faults, body, torque, pairs, hertz)
 
 
 @functools.lru_cache(maxsize=64)
-def _fault_rows(pair, faults, body, torque, pairs):
+def _fault_rows(pair, faults, body, torque, pairs, hertz="constant"):
     from .tables import _healthy_stiffness_summary
-    k_max, _ = _healthy_stiffness_summary(pair, body)
+    if hertz != "constant" and torque is None:
+        raise ParameterError(f"the {hertz!r} Hertz law needs a torque (N·m)")
+    law_torque = None if hertz == "constant" else torque
+    k_max, _ = _healthy_stiffness_summary(pair, body, hertz, law_torque)
     theta_m = pair.mesh_angle
     P = fault_period_cycles(pair, {f.member for f in faults})
     cyc = _fault_cycles(pair, faults, P)
@@ -309,8 +344,8 @@ def _fault_rows(pair, faults, body, torque, pairs):
     edges = _fault_edge_positions(pair, faults, torque, body)
     rows_c = [int(c) for c in cyc[first]]
     breaks = [np.array(_fault_edge_angles(pair, edges, c, theta_m)) for c in rows_c]
-    rows = _build_rows(pair, faults, body, torque, rows_c, breaks, pairs, k_max)
-    healthy = healthy_rows(pair, body, pairs)
+    rows = _build_rows(pair, faults, body, torque, rows_c, breaks, pairs, k_max, hertz)
+    healthy = healthy_rows(pair, body, pairs, hertz, law_torque)
     # a row equal to the healthy one (a fault outside the contact) is dropped
     probe = np.linspace(0.0, theta_m, 257)[:-1] + 0.37 * theta_m / 256
     k_h = healthy.evaluate(0, probe)

@@ -18,36 +18,98 @@ from ..mesh import mesh_stiffness
 from .grid import _angle_grid, _contact_events, _continuous_nodes, _join_continuous, _stage_offsets
 
 
-@functools.lru_cache(maxsize=16)
-def _healthy_stiffness_summary(pair, body):
-    """Peak of the healthy mesh stiffness (100 points per mesh cycle) and its mean on a fixed
-    512-point grid (N/m), cached per pair and body model (every batch of a dataset needs them)."""
-    k_max = float(mesh_stiffness(pair, body=body).stiffness.max())
-    k_mean = float(mesh_stiffness(pair, body=body, points_per_mesh=512).stiffness.mean())
+def _law(hertz, torque) -> dict:
+    """The keyword arguments of :func:`gearsim.mesh_stiffness` for the Hertz law ``hertz`` at
+    the pinion torque ``torque`` (N·m): none for the constant law without a torque (the tables
+    as they have always been computed)."""
+    if hertz == "constant" and torque is None:
+        return {}
+    return {"hertz": hertz, "torque": torque}
+
+
+LOAD_NODE_RATIO = math.sqrt(2.0)
+"""Ratio of the successive pinion torques (N·m, the powers of it) at which the healthy tables
+of a load-dependent Hertz law are evaluated: a configuration's healthy table is the cubic
+Lagrange interpolant in log torque through the four nodes around its torque, so that the
+tables of a dataset's many loads come from a few evaluations (Palmgren's secant stiffness goes
+as F^0.1, smooth in log F: the interpolant is within 1e-8 of the exact table,
+``tests/test_contact_law.py``)."""
+
+
+def _load_nodes(torque: float):
+    """The four node exponents j (torques ``LOAD_NODE_RATIO ** j``) around ``torque`` (N·m)
+    and their Lagrange weights in log torque (the node itself, weight 1, where ``torque`` is
+    one)."""
+    x = math.log(torque) / math.log(LOAD_NODE_RATIO)
+    if abs(x - round(x)) < 1e-12:  # a node, to the rounding of the logarithms
+        return [(int(round(x)), 1.0)]
+    j0 = int(math.floor(x))
+    if x == j0:
+        return [(j0, 1.0)]
+    js = [j0 - 1, j0, j0 + 1, j0 + 2]
+    out = []
+    for j in js:
+        w = 1.0
+        for m in js:
+            if m != j:
+                w *= (x - m) / (j - m)
+        out.append((j, w))
+    return out
+
+
+@functools.lru_cache(maxsize=128)
+def _healthy_summary_exact(pair, body, hertz="constant", torque=None):
+    law = _law(hertz, torque)
+    k_max = float(mesh_stiffness(pair, body=body, **law).stiffness.max())
+    k_mean = float(mesh_stiffness(pair, body=body, points_per_mesh=512, **law).stiffness.mean())
     return k_max, k_mean
 
 
-@functools.lru_cache(maxsize=16)
-def _healthy_stage_table(pair, body, steps_per_mesh):
-    """Healthy :func:`_stage_stiffness` of one mesh cycle on ``_angle_grid(pair, steps_per_mesh)``,
-    start values joined at the continuous nodes, cached (read-only)."""
+def _healthy_stiffness_summary(pair, body, hertz="constant", torque=None):
+    """Peak of the healthy mesh stiffness (100 points per mesh cycle) and its mean on a fixed
+    512-point grid (N/m), cached per pair, body model and contact law (every batch of a
+    dataset needs them); a load-dependent law's through its torque nodes
+    (:data:`LOAD_NODE_RATIO`)."""
+    if hertz == "constant":
+        return _healthy_summary_exact(pair, body, hertz, torque)
+    parts = [(w, _healthy_summary_exact(pair, body, hertz, LOAD_NODE_RATIO ** j))
+             for j, w in _load_nodes(torque)]
+    return (sum(w * v[0] for w, v in parts), sum(w * v[1] for w, v in parts))
+
+
+@functools.lru_cache(maxsize=512)  # per body, grid and torque node: a dataset's speed bands
+def _healthy_table_exact(pair, body, steps_per_mesh, hertz="constant", torque=None):
     nodes, theta_m = _angle_grid(pair, steps_per_mesh)
-    k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1)[0],
+    k_h = _join_continuous(_stage_stiffness(pair, (), body, nodes, theta_m, 1, hertz, torque)[0],
                            _continuous_nodes(pair, nodes))
     k_h.flags.writeable = False
     return k_h
 
 
-def _stage_stiffness(pair, faults, body, nodes, theta_m, cycles):
+def _healthy_stage_table(pair, body, steps_per_mesh, hertz="constant", torque=None):
+    """Healthy :func:`_stage_stiffness` of one mesh cycle on ``_angle_grid(pair, steps_per_mesh)``,
+    start values joined at the continuous nodes, cached (read-only); a load-dependent law's
+    interpolated in log torque between its torque nodes (:data:`LOAD_NODE_RATIO`)."""
+    if hertz == "constant":
+        return _healthy_table_exact(pair, body, steps_per_mesh, hertz, torque)
+    k_h = sum(w * _healthy_table_exact(pair, body, steps_per_mesh, hertz, LOAD_NODE_RATIO ** j)
+              for j, w in _load_nodes(torque))
+    k_h.flags.writeable = False
+    return k_h
+
+
+def _stage_stiffness(pair, faults, body, nodes, theta_m, cycles, hertz="constant", torque=None):
     """k at the start (right limit), middle and end (left limit) of every step (N/m).
 
     Shape (len(cycles), steps, 3) for the mesh cycles ``cycles`` (an int n means 0..n-1).
-    Evaluated with :func:`gearsim.mesh_stiffness` at the exact angles.
+    Evaluated with :func:`gearsim.mesh_stiffness` at the exact angles, with the Hertz law
+    ``hertz`` at the pinion torque ``torque`` (N·m).
     """
     n = nodes.size
     cycles = np.arange(cycles) if np.isscalar(cycles) else np.asarray(cycles)
     angles = cycles[:, None, None] * theta_m + _stage_offsets(nodes, theta_m)[None]
-    k = mesh_stiffness(pair, faults=faults, body=body, angles=angles.ravel()).stiffness
+    k = mesh_stiffness(pair, faults=faults, body=body, angles=angles.ravel(),
+                       **_law(hertz, torque)).stiffness
     return k.reshape(cycles.size, n, 3)
 
 
@@ -156,7 +218,7 @@ def _fault_edge_angles(pair, edge_positions, cycle, theta_m):
 
 
 def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_scale,
-                                  torque=None):
+                                  torque=None, hertz="constant"):
     """:func:`_stage_stiffness` of a faulty pair through Chebyshev interpolation (N/m).
 
     Between two contact events the mesh stiffness of a mesh cycle is a smooth function of the
@@ -178,6 +240,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     local = _stage_offsets(nodes, theta_m).ravel()
     events = _contact_events(pair)
     edge_positions = _fault_edge_positions(pair, faults, torque, body)
+    law = _law(hertz, torque)
     out = np.empty((cycles.size, local.size))
     pending, exact = [], []  # pieces: [cycle index, lo, hi, stage selection, rule m, values]
     for ci, c in enumerate(cycles):
@@ -204,10 +267,10 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
         # new points: the whole rule, or (refining) the ones between the old rule's points
         new = [np.delete(lobatto(refine * p[4])[0], np.s_[::refine]) if refine > 1
                else lobatto(p[4])[0] for p in pending]
-        k_new = mesh_stiffness(pair, faults=faults, body=body, torque=torque,
+        k_new = mesh_stiffness(pair, faults=faults, body=body,
                                angles=np.concatenate(
             [angles(p, x) for p, x in zip(pending, new)]
-            + [cycles[ci] * theta_m + local[sel] for ci, sel in short])).stiffness
+            + [cycles[ci] * theta_m + local[sel] for ci, sel in short]), **law).stiffness
         starts = np.cumsum([0] + [x.size for x in new])
         i0 = starts[-1]
         for ci, sel in short:
@@ -245,7 +308,7 @@ def _stage_stiffness_interpolated(pair, faults, body, nodes, theta_m, cycles, k_
     exact = short + [(p[0], p[3]) for p in pending]
     if exact:
         ang = np.concatenate([cycles[ci] * theta_m + local[sel] for ci, sel in exact])
-        kx = mesh_stiffness(pair, faults=faults, body=body, angles=ang, torque=torque).stiffness
+        kx = mesh_stiffness(pair, faults=faults, body=body, angles=ang, **law).stiffness
         i0 = 0
         for ci, sel in exact:
             m = int(sel.sum())
@@ -283,8 +346,12 @@ def _normalised_faults(faults):
 
 
 @functools.lru_cache(maxsize=64)  # a table is 20 kB (one member) to 0.5 MB (both members)
-def _fault_table(pair, faults, body, steps_per_mesh, torque=None):
-    """Stiffness differences of a faulty configuration over one fault period (N/m).
+def _fault_table(pair, faults, body, steps_per_mesh, torque=None, hertz="constant"):
+    """Stiffness differences of a faulty configuration over one fault period (N/m), with the
+    Hertz law ``hertz`` at the pinion torque ``torque`` (N·m) in both, faulty and healthy.
+
+    ``torque`` is the mean load's pinion torque: it sets a spall's contact band at its edges
+    (None: line contact) and, for the load-dependent law, the law's load (then required).
 
     Returns ``row_of`` (period,): per mesh cycle its row of ``diff`` or -1 (healthy), and
     ``diff`` (rows, steps, 3): faulty minus healthy stage stiffness of those cycles. Cached:
@@ -294,7 +361,11 @@ def _fault_table(pair, faults, body, steps_per_mesh, torque=None):
     from ..mesh import fault_period_cycles
     nodes, theta_m = _angle_grid(pair, steps_per_mesh)
     continuous = _continuous_nodes(pair, nodes)
-    k_h = _healthy_stage_table(pair, body, steps_per_mesh)
+    if hertz != "constant" and torque is None:
+        raise ParameterError(f"the {hertz!r} Hertz law needs a torque")
+    # the constant law's healthy table does not depend on the torque: one shared table
+    k_h = _healthy_stage_table(pair, body, steps_per_mesh, hertz,
+                               None if hertz == "constant" else torque)
     P = fault_period_cycles(pair, {f.member for f in faults})
     cyc = _fault_cycles(pair, faults, P)
     # a cycle's stiffness depends only on which faulty teeth are in contact in which pair:
@@ -303,7 +374,7 @@ def _fault_table(pair, faults, body, steps_per_mesh, torque=None):
     signature = _cycle_signatures(pair, faults, cyc)
     _, first, which = np.unique(signature, axis=0, return_index=True, return_inverse=True)
     diff = _join_continuous(_stage_stiffness_interpolated(
-        pair, faults, body, nodes, theta_m, cyc[first], float(k_h.max()), torque),
+        pair, faults, body, nodes, theta_m, cyc[first], float(k_h.max()), torque, hertz),
         continuous) - k_h[None]
     affected = np.any(np.abs(diff) > 1e-12 * k_h.max(), axis=(1, 2))
     rows = np.where(affected, np.cumsum(affected) - 1, -1)
