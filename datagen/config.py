@@ -250,9 +250,9 @@ def _probabilities(name, p, keys=None):
 
 def _check_fault_ranges(cfg, pair) -> None:
     """The largest crack and spall of every severity level on both members fit the tooth
-    (``gearsim.faulty_tooth.validate_fault``), so that no shard fails late on a draw."""
+    (``gearsim.fault_placement.validate_fault``), so that no shard fails late on a draw."""
     from gearsim import Crack, Spall
-    from gearsim.faulty_tooth import validate_fault
+    from gearsim.fault_placement import validate_fault
 
     sc = cfg.scenario
     for member_name in ("pinion", "gear"):

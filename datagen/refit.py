@@ -371,7 +371,7 @@ def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations,
 
     from scipy.optimize import minimize
 
-    from gearsim.faulty_tooth import validate_fault
+    from gearsim.fault_placement import validate_fault
 
     law = dict(law or {})
     given = tuple(start)

@@ -136,7 +136,7 @@ def _spall(rng, sc, gear, member, tooth, level, active_radius):
     half_free = 0.5 * (gear.face_width - width)
     offset = float(rng.uniform(-half_free, half_free))
     # centre on the active flank, whole spall on the tooth
-    from gearsim.faulty_tooth import flank_height, _y_tip
+    from gearsim.fault_placement import flank_height, _y_tip
     lo_r, hi_r = active_radius, gear.addendum_radius
     for _ in range(50):
         centre = float(rng.uniform(lo_r, hi_r))

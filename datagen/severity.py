@@ -93,7 +93,7 @@ def _roll_of_height(gear, heights):
 def _spall_edges(pair, spall: Spall):
     """Local angles (rad, from the tooth's entry into contact) at which the contact crosses the
     edges of ``spall`` along the tooth height."""
-    from gearsim.faulty_tooth import flank_height
+    from gearsim.fault_placement import flank_height
 
     gear = getattr(pair, spall.member)
     y_c = float(flank_height(gear, spall.center))
@@ -217,7 +217,7 @@ def crack_for_loss(pair, crack: Crack, target: float, depth_limit: float | None 
         Stiffness loss wanted, in (0, 1).
     depth_limit : float, optional
         Largest depth allowed (m); default the depth that leaves the tooth in one piece
-        (``gearsim.faulty_tooth.crack_depth_limit``) less 1 %.
+        (``gearsim.fault_placement.crack_depth_limit``) less 1 %.
     accept : (float, float), optional
         The losses accepted; default the target within :data:`LOSS_TOLERANCE`.
 
@@ -227,7 +227,7 @@ def crack_for_loss(pair, crack: Crack, target: float, depth_limit: float | None 
         The crack with its depth (m) solved, and its own loss.
         ParameterError where even the deepest crack allowed loses less.
     """
-    from gearsim.faulty_tooth import crack_depth_limit
+    from gearsim.fault_placement import crack_depth_limit
 
     gear = getattr(pair, crack.member)
     if depth_limit is None:
@@ -366,7 +366,7 @@ def spall_for_loss(pair, spall: Spall, target: float, offset_share: float = 0.0,
 def spall_max_length(pair, spall: Spall) -> float:
     """Longest plan form (m, along the tooth height) centred at ``spall.center`` that stays on
     the tooth (between the root and the tip of the flank), of an unrotated spall."""
-    from gearsim.faulty_tooth import flank_height
+    from gearsim.fault_placement import flank_height
     from gearsim.tooth import contact_point
 
     gear = getattr(pair, spall.member)

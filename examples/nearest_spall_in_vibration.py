@@ -50,7 +50,7 @@ from datagen.detectability import (_compose, _noise_variance, _refit_bounds,
 from datagen.generate import prepare_config
 from datagen.sampling import grid_speed_range, sample_instance, speed_bands
 from gearsim import Crack, Spall, simulate_batch
-from gearsim.faulty_tooth import _y_tip, flank_height
+from gearsim.fault_placement import _y_tip, flank_height
 
 DEFAULTS = ["domain=rig", "record_duration=3.5", "window_samples=65536",
             "windows_per_instance=1"]

@@ -16,7 +16,7 @@ import dataclasses
 import numpy as np
 
 import gearsim
-from gearsim.faulty_tooth import flank_height
+from gearsim.fault_placement import flank_height
 
 
 def main():

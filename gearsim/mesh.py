@@ -32,7 +32,8 @@ from ._validation import (ParameterError, ValidityWarning, check_choice, check_i
                           check_positive)
 from .body import BODY_MODELS, body_model, range_warnings
 from .faults import Crack, FaultWarning, faults_from_list
-from .faulty_tooth import FaultyTooth, validate_fault
+from .fault_placement import validate_fault
+from .faulty_tooth import FaultyTooth
 from .geometry import GearPair
 from .hertz import (HERTZ_LAWS, contact_half_width, hertz_deflection,
                     hertz_stiffness_constant)

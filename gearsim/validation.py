@@ -296,7 +296,7 @@ def fault_sections(figures: Path, rel_fig: str) -> list[str]:
               "average are unknown); the ordering can.", "",
               "### Order of crack and spall along the profile", ""]
     g = dyn.pinion
-    from .faulty_tooth import flank_height
+    from .fault_placement import flank_height
     y = lambda r: float(flank_height(g, r)) - g.root_axial_position  # noqa: E731
     r_lo, r_hi = 38.0e-3, 40.5e-3
     cases = {

@@ -10,7 +10,7 @@ import pytest
 import gearsim
 from gearsim import Crack, ParameterError
 from gearsim.faults import fault_from_dict
-from gearsim.faulty_tooth import crack_path_boundary
+from gearsim.fault_placement import crack_path_boundary
 
 PAIR = gearsim.preset("seed_dynamics")
 ANGLES = np.linspace(0.0, 2 * PAIR.mesh_angle, 61)

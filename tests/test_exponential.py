@@ -175,7 +175,7 @@ def test_tooth_separation_is_checked_and_rk4_refuses_it(pair):
 
 def _spall_with_edges(pair, spall, low, high):
     """The spall with its edges at centreline heights low, high (m)."""
-    from gearsim.faulty_tooth import flank_height
+    from gearsim.fault_placement import flank_height
     gear = pair.pinion
     radii = np.linspace(pair.start_of_active_profile("pinion"), gear.addendum_radius, 4001)
     heights = flank_height(gear, radii)
@@ -187,7 +187,7 @@ def test_a_spall_edge_moves_the_signal_smoothly(pair):
     # the contact band (2 x 47 um at the pitch point) takes the load off over its passage:
     # moving an edge by 1 um changes the housing signal by a tenth of 10 um (0.100 measured
     # for both edges; with a line contact the edge is a step whose effect the step grid sets)
-    from gearsim.faulty_tooth import flank_height
+    from gearsim.fault_placement import flank_height
     spall = Spall("pinion", 3, center=1.01 * pair.pinion.pitch_radius, length=1.6e-3,
                   width=5e-3, depth=0.5e-3)
     y = float(flank_height(pair.pinion, spall.center))

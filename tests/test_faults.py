@@ -6,7 +6,7 @@ import pytest
 import gearsim
 from gearsim import Crack, FaultWarning, ParameterError, Spall
 from gearsim.faults import fault_from_dict
-from gearsim.faulty_tooth import flank_height
+from gearsim.fault_placement import flank_height
 
 PPM = 30  # points per mesh cycle: enough for the comparisons below, fast
 
@@ -151,7 +151,7 @@ def test_a_crack_over_part_of_a_slice_still_weakens_it(pair):
 
 def test_crack_into_the_body_lowers_the_body_stiffness(pair):
     # a root crack (mouth on the fillet) whose tip passes the tooth centreline
-    from gearsim.faulty_tooth import _crack_mouth
+    from gearsim.fault_placement import _crack_mouth
     g = pair.pinion
     _, h_m = _crack_mouth(g, Crack("pinion", 0, depth=1e-3))
     shallow = Crack("pinion", 0, depth=0.9 * h_m / math.sin(math.radians(45)))
@@ -528,7 +528,7 @@ def test_mating_spalls_meet_on_the_face_not_on_the_strip_index():
 def test_crack_mouth_variants_on_the_true_fillet(pair):
     # "fillet" (default): the fillet point with a 30° tangent (ISO 6336-3); "root": the root
     # chord; "base": the flank point on the base circle. The mouth lies on the generated flank.
-    from gearsim.faulty_tooth import _crack_mouth, mouth_height
+    from gearsim.fault_placement import _crack_mouth, mouth_height
     g = pair.pinion
     prof = g.profile
     y30 = mouth_height(g, "fillet")

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from ..faulty_tooth import crack_depth_limit
+from ..fault_placement import crack_depth_limit
 from .models import BODY_NAMES, RECOMMENDED_BODY
 from .outline import gear_profile
 from .summary import crack_summary

@@ -31,7 +31,7 @@ import numpy as np
 
 from .._validation import ParameterError, check_choice, check_integer, check_positive
 from ..faults import Crack
-from ..faulty_tooth import _crack_mouth, validate_fault
+from ..fault_placement import _crack_mouth, validate_fault
 from ..geometry import Gear
 from ._deps import require
 from .outline import flank_pieces, gear_profile, project_to_flank
@@ -191,7 +191,7 @@ def mesh_gear(gear: Gear, *, teeth: int | None = None, mesh_size: float | None =
     crack : Crack, optional
         A crack cut into the right flank of tooth 0 (its ``member`` and ``tooth`` are not used;
         it must be uniform across the face). Checked against the tooth with
-        :func:`gearsim.faulty_tooth.validate_fault` (a crack too deep raises ParameterError).
+        :func:`gearsim.fault_placement.validate_fault` (a crack too deep raises ParameterError).
     """
     gmsh = require("gmsh")
     teeth = gear.teeth if teeth is None else teeth
