@@ -90,12 +90,7 @@ def _refit_by_loss(pair, target, start, losses, scenario, body, points_per_mesh,
     from scipy.optimize import minimize
 
     start = tuple(start)
-    angles = _contact_angles(pair, tuple(target) + start, points_per_mesh)
-    k_target = mesh_stiffness(pair, target, body=body, angles=angles, **law).stiffness
-    k_healthy = mesh_stiffness(pair, (), body=body, angles=angles, **law).stiffness
-    scale = float(np.sum((k_target - k_healthy) ** 2))
-    if scale == 0.0:
-        raise ParameterError("target has no stiffness signature on the fitted angles")
+    angles, k_target, scale = _target_signature(pair, target, start, body, points_per_mesh, law)
     params = []  # (fault index, name, low, high, value); a loss free within a range: "loss"
     for i, (f, loss) in enumerate(zip(start, losses)):
         for name, lo, hi, v in _shape(pair, scenario, f):
@@ -188,6 +183,19 @@ def nearest_single_type_by_loss(pair, target, start, scenario, body: str = "impr
     losses = [loss_bounds(scenario, f) for f in start]
     return _refit_by_loss(pair, target, start, losses, scenario, body, points_per_mesh,
                           max_evaluations, law)
+
+
+def _target_signature(pair, target, start, body, points_per_mesh, law):
+    """The fit's angles (rad), the target's mesh stiffness there (N/m) and the squared norm of
+    its departure from the healthy pair's (the residual's scale, (N/m)^2); a target without a
+    signature there is a ParameterError."""
+    angles = _contact_angles(pair, tuple(target) + tuple(start), points_per_mesh)
+    k_target = mesh_stiffness(pair, target, body=body, angles=angles, **law).stiffness
+    k_healthy = mesh_stiffness(pair, (), body=body, angles=angles, **law).stiffness
+    scale = float(np.sum((k_target - k_healthy) ** 2))
+    if scale == 0.0:
+        raise ParameterError("target has no stiffness signature on the fitted angles")
+    return angles, k_target, scale
 
 
 # ------------------------------------------------- refits within size ranges (and dispatch)
@@ -375,12 +383,7 @@ def _refit(pair, target, start, ranges, body, points_per_mesh, max_evaluations,
 
     law = dict(law or {})
     given = tuple(start)
-    angles = _contact_angles(pair, tuple(target) + given, points_per_mesh)
-    k_target = mesh_stiffness(pair, target, body=body, angles=angles, **law).stiffness
-    k_healthy = mesh_stiffness(pair, (), body=body, angles=angles, **law).stiffness
-    scale = float(np.sum((k_target - k_healthy) ** 2))
-    if scale == 0.0:
-        raise ParameterError("target has no stiffness signature on the fitted angles")
+    angles, k_target, scale = _target_signature(pair, target, given, body, points_per_mesh, law)
     names = [(i, name) for i, r in enumerate(ranges) for name in r if r[name][1] > r[name][0]]
     start = given
     if set_fixed:

@@ -134,13 +134,8 @@ def table_layout(n: int) -> dict:
     M_5 (the responses along w to the inputs u^m, u = t / h), M_q (a constant motor force along
     bq), and the scalars vx . M_m, vv . M_m, vx . M_q, vv . M_q (the deflection and its rate at
     the step's end per unit input)."""
-    o = {"phi": 0}
-    off = n * n
-    for m in range(INPUT_DEGREE + 1):
-        o[f"m{m}"] = off
-        off += n
-    o["mq"] = off
-    off += n
+    o = dense_layout(n)  # Phi, M_0 .. M_5, M_q, then the scalars
+    off = o["size"]
     o["gx"] = off
     o["gv"] = off + INPUT_DEGREE + 2  # (degree + 1) input responses and M_q each
     o["size"] = off + 2 * (INPUT_DEGREE + 2)

@@ -30,12 +30,7 @@ def reference_simulation(pair: GearPair, configuration: dict | None = None,
 
     prep = _prepare(pair, [configuration or {}], duration, sample_rate, transient, substeps,
                     body)
-    op = prep["ops"][0]
-    if op.speed_fluctuation:
-        raise ParameterError("reference_simulation supports constant speed only")
-    if prep["pars"][0].housing.anti_alias_order != 4:
-        raise ParameterError("reference_simulation integrates the 4th-order anti-alias filter "
-                             "only (housing.anti_alias_order=4)")
+    op = _check_reference_case(prep, "reference_simulation")
     deriv, _ = _kernel()
     c = np.ascontiguousarray(prep["params"][:, 0])
     hk, hc, hinv = (np.ascontiguousarray(prep["housing"][i, :, 0]) for i in range(3))
@@ -140,12 +135,7 @@ def reference_exponential(pair: GearPair, configuration: dict | None = None,
 
     prep = X.prepare_exponential(pair, [configuration or {}], duration, sample_rate, transient,
                                  1, body)
-    op = prep["ops"][0]
-    if op.speed_fluctuation:
-        raise ParameterError("reference_exponential supports constant speed only")
-    if prep["pars"][0].housing.anti_alias_order != 4:
-        raise ParameterError("reference_exponential integrates the 4th-order anti-alias filter "
-                             "only (housing.anti_alias_order=4)")
+    op = _check_reference_case(prep, "reference_exponential")
     deriv, _ = _kernel()
     c = np.ascontiguousarray(prep["params"][:, 0])
     c_free = c.copy()
@@ -312,6 +302,19 @@ def reference_exponential(pair: GearPair, configuration: dict | None = None,
                 a = hi
     return {"time": t_out - prep["transient"], "pinion_angle": phi_out,
             **{k: np.array(v) for k, v in res.items()}, "nfev": nfev}
+
+
+def _check_reference_case(prep, name: str):
+    """The one configuration's operating point; a ParameterError naming ``name`` where it is
+    not what the reference integrators take (a constant speed, the 4th-order anti-alias
+    filter)."""
+    op = prep["ops"][0]
+    if op.speed_fluctuation:
+        raise ParameterError(f"{name} supports constant speed only")
+    if prep["pars"][0].housing.anti_alias_order != 4:
+        raise ParameterError(f"{name} integrates the 4th-order anti-alias filter "
+                             "only (housing.anti_alias_order=4)")
+    return op
 
 
 def _initial_full_state(prep, pair, nh, body):
