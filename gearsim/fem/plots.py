@@ -32,10 +32,7 @@ def _finish(fig, axes, path, title, xlabel="contact position from T1 (mm)"):
         ax.legend(fontsize=6)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=110)
-    return fig
+    return _laid_out(fig, path)
 
 
 def plot_sweeps(sweeps, path=None, title="", band=0.05):
@@ -166,10 +163,7 @@ def plot_mesh(gear_mesh, path=None, title=""):
     axes[0].set_title(title or f"{gear_mesh.elements} P2 triangles")
     axes[1].set_title("loaded tooth 0 (right flank loaded)")
     axes[2].set_title("loaded fillet")
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=110)
-    return fig
+    return _laid_out(fig, path)
 
 
 def plot_convergence(studies, path=None, title="mesh convergence", positions=5):
@@ -189,6 +183,11 @@ def plot_convergence(studies, path=None, title="mesh convergence", positions=5):
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=6, ncol=2)
     ax.set_title(title)
+    return _laid_out(fig, path)
+
+
+def _laid_out(fig, path):
+    """Lay ``fig`` out, write it to ``path`` (PNG at 110 dpi) where one is given; the figure."""
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)

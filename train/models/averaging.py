@@ -4,12 +4,14 @@ branch reads from an average (:class:`ResidualChannels`)."""
 
 from __future__ import annotations
 
+import numbers
+
 import torch
 
 from ..frontend import (LINE_CLIP, check_tracking, clip_lines, minus_mesh_average, noise_floor,
                         order_track, standardise, unwrap, whiten)
 
-__all__ = ["ShaftAverages", "ResidualChannels"]
+__all__ = ["ShaftAverages", "ResidualChannels", "TurnAveraging"]
 
 
 class ShaftAverages:
@@ -288,3 +290,20 @@ class ResidualChannels:
         if self.noise_scaled:
             parts.append(clipped / (noise_floor(r, teeth) + 1e-12))
         return torch.cat(parts, dim=1)
+
+
+class TurnAveraging:
+    """The ``eval_turns`` of a model on the synchronous averages (mixed into its
+    ``nn.Module``): in evaluation its logits are averaged over that many equal turns of the
+    averages; an integer >= 1 (1: none)."""
+
+    @property
+    def eval_turns(self) -> int:
+        """Turns of the averages whose logits are averaged in evaluation (1: none)."""
+        return self._eval_turns
+
+    @eval_turns.setter
+    def eval_turns(self, value):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+            raise ValueError(f"eval_turns must be an integer >= 1, got {value!r}")
+        self._eval_turns = int(value)

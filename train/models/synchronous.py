@@ -3,18 +3,16 @@ its residuals, a CNN branch for each and the task heads."""
 
 from __future__ import annotations
 
-import numbers
-
 import torch
 from torch import nn
 
-from .averaging import ResidualChannels, ShaftAverages
+from .averaging import ResidualChannels, ShaftAverages, TurnAveraging
 from .heads import MultiHead, probe_width
 
 __all__ = ["SynchronousAverages"]
 
 
-class SynchronousAverages(nn.Module):
+class SynchronousAverages(TurnAveraging, nn.Module):
     """Time-synchronous averages of the pinion and of the gear from one encoder, each with its
     residual, and a CNN branch for each.
 
@@ -100,17 +98,6 @@ class SynchronousAverages(nn.Module):
             return self._turned_mean(p, g)
         parts = [self.pinion_features(p), self.gear_features(g)]
         return self.heads(torch.cat(parts, dim=1))
-
-    @property
-    def eval_turns(self) -> int:
-        """Turns of the averages whose logits are averaged in evaluation (1: none)."""
-        return self._eval_turns
-
-    @eval_turns.setter
-    def eval_turns(self, value):
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-            raise ValueError(f"eval_turns must be an integer >= 1, got {value!r}")
-        self._eval_turns = int(value)
 
     def _turned_mean(self, p, g):
         """Logits averaged over ``eval_turns`` turns of both averages by equal steps.

@@ -27,12 +27,10 @@ tooth does something the others do not. The model is built on that:
 
 from __future__ import annotations
 
-import numbers
-
 import torch
 from torch import nn
 
-from .averaging import ShaftAverages
+from .averaging import ShaftAverages, TurnAveraging
 from .heads import MultiHead
 from .toothwise import CHANNELS, ToothChannels
 
@@ -105,7 +103,7 @@ class TeethPool(nn.Module):
         return torch.cat([top, e.mean(dim=1), top - e.median(dim=1).values], dim=1)
 
 
-class ToothSymmetry(nn.Module):
+class ToothSymmetry(TurnAveraging, nn.Module):
     """The tooth-symmetry classifier (module docstring).
 
     Parameters
@@ -161,17 +159,6 @@ class ToothSymmetry(nn.Module):
     def angle_channel(self) -> int:
         """The input channel of the pinion's encoder angle."""
         return self.shafts.angle_channel
-
-    @property
-    def eval_turns(self) -> int:
-        """Turns of the averages whose logits are averaged in evaluation (1: none)."""
-        return self._eval_turns
-
-    @eval_turns.setter
-    def eval_turns(self, value):
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-            raise ValueError(f"eval_turns must be an integer >= 1, got {value!r}")
-        self._eval_turns = int(value)
 
     # the cached front end (train/cache.py): the averages, computed once per run
     def front_end(self, x, noise=None):
